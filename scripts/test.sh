@@ -2,10 +2,13 @@
 # README command 2 (and what .ci/run calls): set everything up from nothing, lint, type-check
 # and run every test. Tests that start ROS processes run in a private network namespace with
 # loopback only, so DDS never leaves the machine. Extra arguments go to pytest.
+# CNC_WITH_HAL=1 also installs LinuxCNC HAL (scripts/install_hal.sh) so the HAL tests run.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/setup.sh
+# LinuxCNC HAL for the plant's hal backend (optional; its tests skip without it). CI sets this.
+if [ "${CNC_WITH_HAL:-0}" = 1 ]; then bash scripts/install_hal.sh; fi
 source scripts/env.sh
 echo "== ruff"
 ruff check .

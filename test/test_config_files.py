@@ -46,3 +46,25 @@ def test_physical_params_file_names_only_plant_parameters() -> None:
 def test_a_misspelt_parameter_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=r"plant: unknown parameters \['quantisation'\]"):
         node_parameters(scenario_from_dict({"machine": {"quantisation": 0.0}}), tmp_path)
+
+
+def test_a_hal_scenario_selects_the_hal_backend_in_real_time(tmp_path: Path) -> None:
+    scenario = scenario_from_dict({"hal": {"machine": "hal/sim_machine.hal",
+                                           "nets": "hal/plant_nets.hal"}})
+    assert scenario.mode == "realtime"
+    plant = node_parameters(scenario, tmp_path)["plant"]
+    assert plant["backend"] == "hal"
+    assert plant["hal.nets_file"] == str(CONFIG / "hal" / "plant_nets.hal")
+    assert plant["mode"] == "realtime"
+
+
+@pytest.mark.parametrize(("hal", "mode", "message"), [
+    ({"machine": "hal/none.hal"}, "realtime", r"hal.machine: file 'hal/none.hal' not found"),
+    ({"machine": "hal/sim_machine.hal", "pins": 1}, "realtime",
+     r"must be a mapping with keys machine and/or nets"),
+    ({"nets": "hal/plant_nets.hal"}, "lockstep", r"mode='lockstep': a HAL machine runs on the "
+                                                 r"wall clock; use realtime"),
+])
+def test_bad_hal_scenarios_are_refused(hal: dict[str, object], mode: str, message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        scenario_from_dict({"hal": hal, "mode": mode})

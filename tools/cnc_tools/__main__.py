@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ValueError as error:  # scenario, program and gain errors: one line, no traceback
+    except ValueError as error:  # scenario, program, gain and HAL errors: one line, no traceback
         print(f"error: {error}", file=sys.stderr)
         return 2
 

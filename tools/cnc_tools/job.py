@@ -6,7 +6,9 @@ prints per segment the max, RMS and mean |contour error| (µm) and the steady-st
 following errors (µm). The results JSON, the trace and the params file stay in
 ``results/<name>-<time>/``. A scenario with ``record: true`` (or ``cnc run --record``) also
 records the run into ``<run dir>/bag`` and writes its report into ``<run dir>/report``
-(:mod:`cnc_tools.job_recording`).
+(:mod:`cnc_tools.job_recording`). A scenario with a ``hal`` machine runs on LinuxCNC HAL: the
+machine is loaded before the graph starts and HAL is cleared when it ends
+(:mod:`cnc_tools.hal_session`).
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ import dataclasses
 import json
 import time
 from collections.abc import Mapping
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
 
 from cnc_tools.bag_read import BagError
+from cnc_tools.hal_session import hal_session
 from cnc_tools.job_recording import Recording, start_recording, write_job_report
 from cnc_tools.launcher import Graph, launch
 from cnc_tools.scenario import Scenario, build_graph, node_parameters, write_params_file
@@ -72,6 +76,14 @@ def _report_recording(recording: Recording, run_dir: Path, settle_time: float) -
     return 0
 
 
+def _machine_side(scenario: Scenario, run_dir: Path) -> AbstractContextManager[None]:
+    """The HAL machine around the graph (hal_session), or nothing for the simulation."""
+    if not scenario.hal_machine:
+        return nullcontext()
+    print(f"job: loading HAL machine {scenario.hal_machine} (log {run_dir / 'hal.log'})")
+    return hal_session(Path(scenario.hal_machine), run_dir / "hal.log")
+
+
 def run_scenario(scenario: Scenario, *, out: Path | None = None, execution: str | None = None,
                  quiet: bool = False, record: bool | None = None) -> tuple[int, Path]:
     """Run ``scenario`` and return (exit code, run directory); ``quiet`` skips the summary.
@@ -87,10 +99,11 @@ def run_scenario(scenario: Scenario, *, out: Path | None = None, execution: str 
     params_file = write_params_file(params, run_dir / "params.yaml")
     graph = build_graph(params, params_file)
     recording = None
-    if scenario.record:
-        code, recording = _launch_recorded(graph, execution or scenario.execution, run_dir)
-    else:
-        code = launch(graph, execution=execution or scenario.execution, workdir=run_dir)
+    with _machine_side(scenario, run_dir):
+        if scenario.record:
+            code, recording = _launch_recorded(graph, execution or scenario.execution, run_dir)
+        else:
+            code = launch(graph, execution=execution or scenario.execution, workdir=run_dir)
     results = run_dir / "results.json"
     if code == 0 and not results.is_file():
         print(f"job: the graph ended but wrote no results file {results}")

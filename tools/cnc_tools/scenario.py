@@ -17,6 +17,11 @@ A scenario is a YAML mapping (every key optional; unknown keys are errors)::
     settle_time: 0.2                # s into a cruise phase before samples count as steady
     record: false                   # record /cnc/program and /cnc/joint_states into
                                     # <run dir>/bag and write <run dir>/report at the end
+    hal:                            # run on a LinuxCNC HAL machine (plant backend hal, mode
+      machine: hal/sim_machine.hal  # realtime): the launcher loads `machine` with halcmd -f
+      nets: hal/plant_nets.hal      # and clears HAL after; the plant loads `nets` (files
+                                    # relative to the scenario file, then config/). Without
+                                    # `machine` the HAL session is yours (already loaded).
 
 The graph's parameters start from config/machine.yaml and config/controllers.yaml, get the
 scenario's overrides, and are written to one params file that every node loads.
@@ -38,7 +43,7 @@ from cnc_axis_control.registry import law_names
 from cnc_axis_control.settings import node_specs
 from cnc_interpolator.path import program_from_dict, program_to_dict, validate_program
 from cnc_interpolator.program_io import load_program
-from cnc_sim_plant.config import axis_specs, plant_specs
+from cnc_sim_plant.config import axis_specs, backend_specs, plant_specs
 from cnc_tools.launcher import EXECUTIONS, Graph, NodeLaunch
 from cnc_tools.workspace import ROOT
 
@@ -47,7 +52,7 @@ __all__ = ["CONFIG", "Scenario", "ScenarioError", "build_graph", "load_scenario"
 CONFIG = ROOT / "config"
 DEFAULT_PROGRAM = "contours/test_part.yaml"
 _KEYS = ("name", "execution", "mode", "program", "reference", "controller", "loop_gain", "gains",
-         "machine", "axis", "settle_time", "record")
+         "machine", "axis", "settle_time", "record", "hal")
 
 
 class ScenarioError(ValueError):
@@ -70,6 +75,9 @@ class Scenario:
     settle_time: float = 0.2
     reference: str = ""
     record: bool = False
+    hal: bool = False
+    hal_machine: str = ""
+    hal_nets: str = ""
 
 
 def read_yaml(path: Path) -> Any:
@@ -107,6 +115,27 @@ def _reference_path(value: Any, base: Path) -> str:
     return str(path.resolve())
 
 
+def _config_file(key: str, value: Any, base: Path) -> str:
+    """Resolve a file named in the scenario: next to the scenario first, then in config/."""
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{key}={value!r} must be a file name")
+    for candidate in (base / value, CONFIG / value):
+        if candidate.is_file():
+            return str(candidate.resolve())
+    raise ScenarioError(f"{key}: file {value!r} not found next to the scenario nor in {CONFIG}")
+
+
+def _hal_files(value: Any, base: Path) -> tuple[str, str] | None:
+    """Return the (machine, nets) files of the ``hal`` key; None when it is absent."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping) or set(value) - {"machine", "nets"}:
+        raise ScenarioError(f"hal={value!r} must be a mapping with keys machine and/or nets")
+    files = [_config_file(f"hal.{key}", value[key], base) if key in value else ""
+             for key in ("machine", "nets")]
+    return files[0], files[1]
+
+
 def _check_choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ScenarioError(f"{key}={value!r} is not one of {', '.join(allowed)}")
@@ -139,10 +168,19 @@ def scenario_from_dict(data: Mapping[str, Any], *, base: Path = CONFIG) -> Scena
     if unknown:
         raise ScenarioError(f"unknown scenario keys {unknown}; allowed: {', '.join(_KEYS)}")
     gains = {str(a): _positive(f"gains.{a}", v) for a, v in dict(data.get("gains") or {}).items()}
+    hal = _hal_files(data.get("hal"), base)
+    mode = _check_choice("mode", data.get("mode", "lockstep" if hal is None else "realtime"),
+                         ("lockstep", "realtime"))
+    if hal is not None and mode != "realtime":
+        raise ScenarioError(f"mode={mode!r}: a HAL machine runs on the wall clock; use realtime")
+    hal_machine, hal_nets = hal or ("", "")
     return Scenario(
         name=str(data.get("name", "test_part")),
         execution=_check_choice("execution", data.get("execution", "isolated"), EXECUTIONS),
-        mode=_check_choice("mode", data.get("mode", "lockstep"), ("lockstep", "realtime")),
+        mode=mode,
+        hal=hal is not None,
+        hal_machine=hal_machine,
+        hal_nets=hal_nets,
         # A raw reference without a program has no geometry (an experiment): no program then.
         program=({} if "reference" in data and "program" not in data
                  else _program_dict(data.get("program", DEFAULT_PROGRAM), base)),
@@ -195,9 +233,9 @@ def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def plant_parameter_names(axes: list[str], model: str) -> set[str]:
-    """Return every parameter name the plant declares for ``axes`` and ``model``."""
-    names = {spec.name for spec in plant_specs()}
+def plant_parameter_names(axes: list[str], model: str, backend: str = "sim") -> set[str]:
+    """Return every parameter name the plant declares for ``axes``, ``model`` and ``backend``."""
+    names = {spec.name for spec in plant_specs() + backend_specs(backend)}
     for axis in axes:
         names |= {spec.name for spec in axis_specs(axis, model)}
     return names
@@ -219,11 +257,15 @@ def node_parameters(scenario: Scenario, run_dir: Path) -> dict[str, dict[str, An
     """Return every node's parameters for ``scenario`` (flat dotted names), by node name."""
     plant = config_parameters(CONFIG / "machine.yaml", "plant") | dict(scenario.machine)
     plant["mode"] = scenario.mode
+    if scenario.hal:
+        plant["backend"] = "hal"
+        plant.setdefault("hal.nets_file", scenario.hal_nets)
     axes = [str(a) for a in plant["axes"]]
     controllers = CONFIG / "controllers.yaml"
     axis_params = {a: config_parameters(controllers, f"axis_{a}") | dict(
         scenario.axis.get(a, {})) for a in axes}
-    _check_known("plant", plant, plant_parameter_names(axes, str(plant.get("model", ""))))
+    _check_known("plant", plant, plant_parameter_names(axes, str(plant.get("model", "")),
+                                                       str(plant.get("backend", "sim"))))
     for axis, params in axis_params.items():
         _check_known(f"axis_{axis}", params, set(node_specs()))
     models = {a: AxisModel.from_lists(p["model.b"], p["model.a"], p["model.delay"],

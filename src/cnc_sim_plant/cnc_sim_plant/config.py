@@ -3,7 +3,9 @@
 Parameters (all declared once here; per-axis entries repeat for every name in ``axes``):
 ``axes``, ``ts``, ``mode``, ``backend``, ``model``, ``<axis>.b``, ``<axis>.a``, ``<axis>.delay``,
 ``<axis>.initial_position``, ``saturation``, ``quantization``, ``noise_std``, ``seed``,
-``peer_timeout``, ``startup_timeout``, ``resend_period``, ``exit_at_end``, ``publish_clock``.
+``peer_timeout``, ``startup_timeout``, ``resend_period``, ``exit_at_end``, ``publish_clock``,
+``command_timeout``, ``max_consecutive_misses``; with ``backend: hal`` also ``hal.component``,
+``hal.nets_file``, ``hal.enable_timeout``, ``hal.velocity_feedback`` (:func:`backend_specs`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any, Final
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.errors import ConfigError
+from cnc_sim_plant.hal_backend import HalMachine, HalSettings, load_hal_file, open_component
 from cnc_sim_plant.interface import ParamSpec
 from cnc_sim_plant.machine import Machine, MachineBackend, MeasurementChain
 from cnc_sim_plant.physical import (
@@ -32,6 +35,7 @@ __all__ = [
     "PHYSICAL_DEFAULTS",
     "PlantSettings",
     "axis_specs",
+    "backend_specs",
     "build_machine",
     "physical_specs",
     "plant_specs",
@@ -42,8 +46,55 @@ def _simulated(settings: PlantSettings) -> MachineBackend:
     return build_machine(settings)
 
 
-# The plant's backends (the `backend` parameter); a driver-backed machine is one more entry.
-BACKENDS: dict[str, Callable[[PlantSettings], MachineBackend]] = {"sim": _simulated}
+def _hal(settings: PlantSettings) -> MachineBackend:
+    """The axes on a loaded HAL machine: the component, then its nets (hal.nets_file)."""
+    if settings.mode != "realtime":
+        raise ConfigError(f"backend hal runs on the wall clock: mode={settings.mode!r} must be "
+                          "'realtime'")
+    hal = hal_settings(settings.values)
+    component = open_component(hal.component, settings.axes)
+    try:
+        if hal.nets_file:
+            load_hal_file(hal.nets_file)
+        return HalMachine(component, settings.axes, settings.ts,
+                          saturation=settings.chain.saturation,
+                          velocity_feedback=hal.velocity_feedback,
+                          enable_timeout=hal.enable_timeout, on_close=component.exit)
+    except Exception:
+        component.exit()
+        raise
+
+
+# The plant's backends (the `backend` parameter).
+BACKENDS: dict[str, Callable[[PlantSettings], MachineBackend]] = {"sim": _simulated, "hal": _hal}
+
+
+def hal_settings(values: Mapping[str, Any]) -> HalSettings:
+    """Return the ``hal.*`` parameters of a plant with ``backend: hal``."""
+    return HalSettings(
+        component=str(values["hal.component"]),
+        nets_file=str(values["hal.nets_file"]),
+        enable_timeout=float(values["hal.enable_timeout"]),
+        velocity_feedback=bool(values["hal.velocity_feedback"]),
+    )
+
+
+def backend_specs(backend: str) -> list[ParamSpec]:
+    """Return the parameters of ``backend`` (none for sim)."""
+    if backend != "hal":
+        return []
+    return [
+        ParamSpec("hal.component", "cnc_plant", "HAL: name of the plant's userspace component "
+                  "(pins <name>.<axis>.command, .position-fb, ...; README, HAL backend).",
+                  read_only=True),
+        ParamSpec("hal.nets_file", "", "HAL: file of nets wiring the component's pins, loaded "
+                  "with halcmd -f once the component is ready (empty: wired elsewhere).",
+                  read_only=True),
+        ParamSpec("hal.enable_timeout", 1.0, "HAL: time for every drive to report ready "
+                  "(<axis>.enabled) after enable.", "s", 0.001, 60.0, read_only=True),
+        ParamSpec("hal.velocity_feedback", False, "HAL: take velocities from "
+                  "<axis>.velocity-fb instead of differencing the positions.", read_only=True),
+    ]
 
 
 def plant_specs() -> list[ParamSpec]:
@@ -66,7 +117,8 @@ def plant_specs() -> list[ParamSpec]:
         ParamSpec(
             "backend",
             "sim",
-            "Where the axes live: sim simulates them.",
+            "Where the axes live: sim simulates them; hal drives a LinuxCNC HAL machine "
+            "(real drives or HAL's own simulation; realtime mode).",
             choices=tuple(BACKENDS),
             read_only=True,
         ),
@@ -145,6 +197,24 @@ def plant_specs() -> list[ParamSpec]:
             minimum=0,
             maximum=1000,
             read_only=True,
+        ),
+        ParamSpec(
+            "command_timeout",
+            0.5,
+            "Realtime: an axis that sent no command for this long is a fault "
+            "(commands forced to 0 V).",
+            "s",
+            0.001,
+            3600.0,
+        ),
+        ParamSpec(
+            "max_consecutive_misses",
+            250,
+            "Realtime: this many consecutive samples without an axis's "
+            "command in time is a fault (commands forced to 0 V).",
+            "samples",
+            1,
+            1_000_000,
         ),
         ParamSpec("exit_at_end", True, "Exit cleanly after the last sample of the program."),
         ParamSpec("publish_clock", True, "Publish /clock with the sample time.",

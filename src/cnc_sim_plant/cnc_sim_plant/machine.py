@@ -29,6 +29,9 @@ class MachineBackend(Protocol):
     """What the plant node drives: the simulated :class:`Machine`, or a driver to real axes.
 
     Sample k: :meth:`measure` gives y(k); :meth:`advance` applies u(k) and moves to k+1.
+    :meth:`enable` runs before sample 0 (a driver's enable handshake), :meth:`safe_stop` puts
+    every axis in a safe state (0 V, disabled) on a fault, and :meth:`close` releases the
+    driver; a simulation has nothing to do in any of the three.
     """
 
     axis_names: tuple[str, ...]
@@ -40,6 +43,18 @@ class MachineBackend(Protocol):
 
     def advance(self, commands: list[float]) -> list[float]:
         """Apply u(k) (V, axis order), move to sample k+1; return the commands applied."""
+        ...
+
+    def enable(self) -> None:
+        """Bring the axes up before sample 0 (raises PlantError when they do not come up)."""
+        ...
+
+    def safe_stop(self) -> None:
+        """Command 0 V and disable every axis (idempotent)."""
+        ...
+
+    def close(self) -> None:
+        """Leave the axes safe and release the driver (idempotent)."""
         ...
 
 
@@ -115,6 +130,15 @@ class Machine:
     def measure(self) -> tuple[list[float], list[float]]:
         """Return the measured positions (mm) and velocities (mm/s) of sample k."""
         return list(self._measured), list(self._velocity)
+
+    def enable(self) -> None:
+        """Nothing to bring up in a simulation."""
+
+    def safe_stop(self) -> None:
+        """Nothing to make safe in a simulation."""
+
+    def close(self) -> None:
+        """Nothing to release in a simulation."""
 
     def true_positions(self) -> list[float]:
         """Return the true (unmeasured) positions of sample k in mm."""

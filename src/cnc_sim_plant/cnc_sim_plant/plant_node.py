@@ -3,7 +3,11 @@
 Lockstep (default): publish y(k) on /cnc/joint_states, wait until every axis sent u(k), apply
 them, publish y(k+1). A waiting sample is re-published every ``resend_period``; an axis silent
 for ``peer_timeout`` is a fault that names it. Real time: a wall-clock timer ticks every Ts and
-applies the newest command of each axis; late commands count as deadline misses.
+applies the newest command of each axis; late commands count as deadline misses, and an axis
+silent for ``command_timeout`` or late ``max_consecutive_misses`` times in a row is a fault.
+
+The backend (``sim`` or ``hal``) is enabled before sample 0 and made safe (0 V, disabled) on
+every fault and at exit; the rest of the graph cannot tell the backends apart.
 """
 
 from __future__ import annotations
@@ -20,7 +24,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from cnc_sim_plant.cdr import decode_joint_state, encode_clock, encode_joint_state
-from cnc_sim_plant.config import BACKENDS, PlantSettings, axis_specs, plant_specs
+from cnc_sim_plant.config import (
+    BACKENDS,
+    PlantSettings,
+    axis_specs,
+    backend_specs,
+    plant_specs,
+)
 from cnc_sim_plant.errors import PlantError
 from cnc_sim_plant.interface import (
     JOINT_STATES_TOPIC,
@@ -57,10 +67,12 @@ class PlantNode(GraphNode):
         axes = [str(a) for a in self.get_parameter("axes").value]
         model = str(self.get_parameter("model").value)
         per_axis = self.declare_table(merge_specs([axis_specs(a, model) for a in axes]).values())
-        self._specs: dict[str, ParamSpec] = common | per_axis
+        self.backend = str(self.get_parameter("backend").value)
+        backend = self.declare_table(backend_specs(self.backend))
+        self._specs: dict[str, ParamSpec] = common | per_axis | backend
         values = {name: self.get_parameter(name).value for name in self._specs}
         self.settings = PlantSettings.from_values(values)
-        self.machine = BACKENDS[str(self._param("backend"))](self.settings)
+        self.machine = BACKENDS[self.backend](self.settings)
         self.gate = CommandGate(self.settings.axes)
         self.stats = TickStats()
         self.end_sample: int | None = None
@@ -68,6 +80,8 @@ class PlantNode(GraphNode):
         self._waiting_since = time.monotonic()
         self._last_publish = 0.0
         self._created = time.monotonic()
+        self._last_command = dict.fromkeys(self.settings.axes, self._created)
+        self._late_in_a_row = dict.fromkeys(self.settings.axes, 0)
         self._joint_names = list(self.settings.axes)
         self._publish_clock = bool(self._param("publish_clock"))
         self._clock_listened = True
@@ -86,7 +100,8 @@ class PlantNode(GraphNode):
         self._rt_timer: Timer | None = None
         self.get_logger().info(
             f"plant: axes {', '.join(self.settings.axes)}, Ts={self.settings.ts} s, "
-            f"mode {self.settings.mode}, model {self.settings.model}"
+            f"mode {self.settings.mode}, backend {self.backend}"
+            + (f", model {self.settings.model}" if self.backend == "sim" else "")
         )
 
     # ----------------------------------------------------------------- parameters
@@ -118,8 +133,15 @@ class PlantNode(GraphNode):
     def _try_start(self) -> None:
         missing = self._missing_peers()
         if not missing:
+            try:
+                self.machine.enable()
+            except PlantError as error:
+                self.finish(f"plant: fault: {error}")
+                return
             self._started = True
             self.get_logger().info("plant: all axis nodes connected, starting")
+            now = time.monotonic()
+            self._last_command = dict.fromkeys(self.settings.axes, now)
             if self.settings.mode == "realtime":
                 self._rt_timer = self.create_timer(self.settings.ts, self._on_tick)
             self._publish_sample()
@@ -155,6 +177,7 @@ class PlantNode(GraphNode):
         except (IndexError, KeyError, ValueError) as error:
             self.get_logger().error(f"plant: ignoring malformed command: {error}")
             return
+        self._last_command[msg.name[0]] = time.monotonic()
         if complete and self.settings.mode == "lockstep" and self._started:
             self._step(self.gate.take())
 
@@ -171,11 +194,34 @@ class PlantNode(GraphNode):
             self._publish_sample()
 
     def _on_tick(self) -> None:
+        if self.finished.done():
+            return
         self.stats.tick(time.monotonic_ns())
         commands, late = self.gate.take_latest()
         if late:
             self.stats.misses += 1
+        fault = self._realtime_fault(late, time.monotonic())
+        if fault is not None:
+            self.finish(f"plant: fault: {fault}")
+            return
         self._step(commands)
+
+    def _realtime_fault(self, late: list[str], now: float) -> str | None:
+        """The command watchdog and the deadline-miss limit of real-time mode."""
+        limit = float(self._param("command_timeout"))
+        silent = [a for a, t in self._last_command.items() if now - t > limit]
+        if silent:
+            return (f"no command from {', '.join(f'axis_{a}' for a in silent)} for "
+                    f"{now - self._last_command[silent[0]]:.3f} s (command_timeout {limit} s) "
+                    f"at sample {self.machine.k}; commands forced to 0 V")
+        most = int(self._param("max_consecutive_misses"))
+        for axis in self.settings.axes:
+            self._late_in_a_row[axis] = self._late_in_a_row[axis] + 1 if axis in late else 0
+            if self._late_in_a_row[axis] >= most:
+                return (f"axis_{axis} missed {self._late_in_a_row[axis]} deadlines in a row "
+                        f"(max_consecutive_misses {most}) at sample {self.machine.k}; "
+                        "commands forced to 0 V")
+        return None
 
     def _maybe_finish(self) -> bool:
         if self.end_sample is None or self.machine.k < self.end_sample:
@@ -216,6 +262,20 @@ class PlantNode(GraphNode):
             self._publish_sample()
             self._waiting_since = now - waited
 
+    # ----------------------------------------------------------------- ending
+    def finish(self, fault: str | None = None) -> None:
+        """Make the machine safe first (0 V, disabled), then end the node."""
+        self.machine.safe_stop()
+        if fault is not None and not self.finished.done():
+            fault += self._timing_text()
+            self._publish_diagnostics(fault)
+        super().finish(fault)
+
+    def destroy_node(self) -> None:
+        """Release the backend (a HAL component leaves the machine safe and unloads)."""
+        self.machine.close()
+        super().destroy_node()
+
     # ----------------------------------------------------------------- diagnostics
     def _timing_text(self) -> str:
         if self.settings.mode != "realtime":
@@ -227,7 +287,7 @@ class PlantNode(GraphNode):
             f"deadline misses {s.deadline_misses}"
         )
 
-    def _publish_diagnostics(self) -> None:
+    def _publish_diagnostics(self, fault: str | None = None) -> None:
         values = [
             KeyValue(key="sample", value=str(self.machine.k)),
             KeyValue(key="mode", value=self.settings.mode),
@@ -236,10 +296,10 @@ class PlantNode(GraphNode):
             s = self.stats.summary()
             values += [KeyValue(key=k, value=f"{v}") for k, v in vars(s).items()]
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK,
+            level=DiagnosticStatus.OK if fault is None else DiagnosticStatus.ERROR,
             name="cnc/plant",
-            message="running",
-            hardware_id="sim",
+            message="running" if fault is None else fault,
+            hardware_id=self.backend,
             values=values,
         )
         array = DiagnosticArray(status=[status])
