@@ -111,6 +111,14 @@ def processes_mentioning(text: str) -> list[int]:
     return pids
 
 
+def node_pid(run_dir: Path, node: str) -> int:
+    """The PID of ``node``'s process in the run writing to ``run_dir`` (other runs may exist)."""
+    pids = [p for p in processes_mentioning(f"__node:={node} ")
+            if str(run_dir) in Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
+    assert len(pids) == 1, f"expected one process for {node}, found {pids}"
+    return pids[0]
+
+
 @pytest.fixture
 def ros_context() -> Iterator[Any]:
     """A private rclpy context for test-side nodes (never a global init)."""

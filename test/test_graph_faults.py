@@ -5,21 +5,13 @@ from __future__ import annotations
 import os
 import signal
 import time
-from pathlib import Path
 
 import pytest
-from graph_helpers import processes_mentioning, read_until, start_job
+from graph_helpers import node_pid, processes_mentioning, read_until, start_job
 
 # A 60 mm line at 1000 mm/min: long enough (about 4 s of samples) to kill a node mid-run.
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
         "segments": [{"type": "line", "start": [0.0, 0.0], "end": [60.0, 0.0]}]}
-
-
-def _node_pid(run_dir: Path, node: str) -> int:
-    pids = [p for p in processes_mentioning(f"__node:={node} ")
-            if str(run_dir) in Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
-    assert len(pids) == 1, f"expected one process for {node}, found {pids}"
-    return pids[0]
 
 
 @pytest.mark.parametrize("node", ["plant", "axis_x", "interpolator", "contour_monitor"])
@@ -28,7 +20,7 @@ def test_killing_a_node_stops_the_graph_naming_it(tmp_path, node: str) -> None:
     process = start_job({"name": "kill", "program": LONG}, run_dir)
     read_until(process, "every axis answered sample 0, running", timeout=60.0)
     time.sleep(0.3)  # mid-run
-    os.kill(_node_pid(run_dir, node), signal.SIGKILL)
+    os.kill(node_pid(run_dir, node), signal.SIGKILL)
     killed_at = time.monotonic()
     output, _ = process.communicate(timeout=30.0)
     stopped_after = time.monotonic() - killed_at
@@ -45,7 +37,7 @@ def test_a_silent_axis_is_a_plant_fault_naming_it(tmp_path) -> None:
     process = start_job(scenario, run_dir)
     read_until(process, "every axis answered sample 0, running", timeout=60.0)
     time.sleep(0.3)
-    os.kill(_node_pid(run_dir, "axis_y"), signal.SIGSTOP)  # alive but silent: no exit code
+    os.kill(node_pid(run_dir, "axis_y"), signal.SIGSTOP)  # alive but silent: no exit code
     output, _ = process.communicate(timeout=30.0)
     assert process.returncode != 0
     assert "from axis_y (no message on /cnc/y/command)" in output

@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from graph_helpers import finish, processes_mentioning, read_until, run_job, start_job
+from graph_helpers import finish, node_pid, processes_mentioning, read_until, run_job, start_job
 from rclpy.node import Node
 from scipy.signal import lfilter
 
@@ -234,12 +234,12 @@ def test_a_silent_axis_node_stops_the_plant_and_leaves_the_machine_safe(
     hal_machine: Path, machine: dict[str, float], expected: str
 ) -> None:
     process = _running_job(hal_machine, "hal_silent", machine=machine)
-    [pid] = processes_mentioning("__node:=axis_x")
+    pid = node_pid(hal_machine / "hal_silent", "axis_x")
     os.kill(pid, signal.SIGSTOP)
     try:
         output = finish(process, 30)
     finally:
-        if processes_mentioning("__node:=axis_x"):
+        if pid in processes_mentioning("__node:=axis_x "):
             os.kill(pid, signal.SIGKILL)
     assert process.returncode != 0
     assert expected in output, output
@@ -252,8 +252,7 @@ def test_a_killed_plant_trips_the_watchdog_and_a_restart_recovers(tmp_path: Path
     with hal_session(MACHINE, log):
         process = _running_job(tmp_path, "hal_killed")
         assert _gets("x-drive-on") == "TRUE"
-        [pid] = processes_mentioning("__node:=plant")
-        os.kill(pid, signal.SIGKILL)
+        os.kill(node_pid(tmp_path / "hal_killed", "plant"), signal.SIGKILL)
         finish(process, 30)
         assert process.returncode != 0
         time.sleep(1.0)  # HAL's watchdog timeout is 0.5 s
