@@ -4,10 +4,12 @@ The run is a lockstep 10 mm-radius circle at 1000 mm/min on the linear Table A.2
 test switches both axes through every registered law while it runs and records every command
 of axis x. References: the steady-state sample-to-sample change of each law's command on the
 same circle, from the ROS-free loop (closed_loop.simulate, the graph's exact computation).
+Every sample from a switch to the next one is checked against the new law's reference.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 import subprocess
 import time
@@ -22,6 +24,7 @@ from sensor_msgs.msg import JointState
 from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.base import LawContext
+from cnc_axis_control.laws.feedforward import closed_loop_magnitude
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law, law_names
 from cnc_axis_control.settings import node_specs
@@ -38,8 +41,13 @@ LINEAR = {"quantization": 0.0, "saturation": 1000.0}
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 KP = matched_gains(MODELS)
 ORDER = [n for n in law_names() if n != "p"] + ["p"]
+# The handover bounds each change by the axis's steady command change T R w^2 / Kv; P's own
+# steady change is smaller by its radial attenuation |Gcl(j w)| (1/|Gcl| - 1 = 3.8e-5 on X at
+# w = 1.67 rad/s, 0.04 uV of 1.09 mV per sample); the other laws' own changes equal the bound.
+TOLERANCE = 1.0 / closed_loop_magnitude(MODELS["x"], KP["x"], 1000.0 / 60.0 / 10.0) - 1.0 + 1e-9
 
 
+@functools.cache
 def _steady_step(law: str) -> float:
     """Largest steady-state |u(k) - u(k-1)| of ``law`` on axis x, without switching."""
     defaults = {name: spec.default for name, spec in node_specs().items()}
@@ -55,9 +63,6 @@ def _steady_step(law: str) -> float:
 
 
 def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
-    run_dir = tmp_path / "run"
-    process = start_job({"name": "switching", "program": program_to_dict(PROGRAM),
-                         "machine": LINEAR}, run_dir)
     node = Node("test_switcher", context=ros_context)
     commands: dict[int, float] = {}
 
@@ -66,9 +71,14 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
         assert k not in commands or commands[k] == msg.effort[0]  # a resend repeats itself
         commands[k] = msg.effort[0]
 
+    # Subscribe before the graph starts: the plant does not wait for this subscriber, and a
+    # late match would lose the first commands (the topic is not latched).
     node.create_subscription(JointState, "/cnc/x/command", on_command, 10000)
     executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
+    run_dir = tmp_path / "run"
+    process = start_job({"name": "switching", "program": program_to_dict(PROGRAM),
+                         "machine": LINEAR}, run_dir)
 
     def spin_until(count: int, timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -102,10 +112,17 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
                 for m in re.finditer(r"axis x: now (\w+) from sample (\d+)", output)]
     assert [law for law, _ in switches] == ORDER
     u = np.array([commands[k] for k in range(n)])
-    for law, k in switches:
-        # The first command of the new law continues the last one (its step is the blend's).
-        jump = abs(u[k] - u[k - 1])
-        assert jump <= _steady_step(law) * (1 + 1e-6), (law, k, jump, _steady_step(law))
+    steady = steady_state_mask(sample_program(PROGRAM, dt=1e-3), settle_time=0.2)
+    ends = [k for _, k in switches[1:]] + [int(np.nonzero(steady)[0].max()) + 1]
+    for (law, k), end in zip(switches, ends, strict=True):
+        # The first command of the new law continues the last one, and no sample of the
+        # handover, from the switch to the next one, changes by more than the new law's own
+        # steady change.
+        assert u[k] == u[k - 1], (law, k)
+        steps = np.abs(np.diff(u[k - 1 : end]))
+        worst = int(steps.argmax())
+        assert steps[worst] <= _steady_step(law) * (1 + TOLERANCE), (
+            law, k, worst, steps[worst], _steady_step(law))
 
 
 def test_model_based_law_without_model_is_refused(ros_context) -> None:

@@ -16,6 +16,10 @@ axis nodes' parameters and streams the reference).
 * :func:`calibrate_u_max` (§5.4): the stiction pulse u_max, by experiment on a single-axis
   velocity reversal: the amplitude that leaves the smallest excess following error beyond
   the frictionless P loop (the closed-loop model filtered over the reference).
+* :func:`calibrate_torque_step`: the constants of the stiction law's ``torque_step`` variant
+  on the same reversal: the static breakaway command u_static (the thesis's u_max), then the
+  drive's integral time tau and the Coulomb torque step u_max, the pair (on a grid of tau, the
+  best u_max for each) with the smallest excess error.
 """
 
 from __future__ import annotations
@@ -46,6 +50,8 @@ __all__ = [
     "GainMatching",
     "Measurement",
     "SimulatedExperiment",
+    "TorqueStepCalibration",
+    "calibrate_torque_step",
     "calibrate_u_max",
     "circle_reference",
     "match_gains",
@@ -56,6 +62,9 @@ __all__ = [
 ]
 
 AxisParams = Mapping[str, Mapping[str, object]]
+
+TAU_GRID = tuple(0.002 * 2.0 ** (i / 2) for i in range(9))
+"""Integral times tried by :func:`calibrate_torque_step`: 2 ms to 32 ms in steps of sqrt 2."""
 
 
 @dataclass(frozen=True)
@@ -432,22 +441,115 @@ def calibrate_u_max(experiment: Experiment, kp: Mapping[str, float],
     Returns:
         u_max per axis, V.
     """
-    reference, k_rev = reversal_reference(experiment.ts, velocity, acceleration=acceleration,
-                                          hold=hold, axes=len(experiment.axis_names))
-    window = slice(k_rev - round(0.02 / experiment.ts), k_rev + round(0.08 / experiment.ts))
+    reversal = _Reversal(experiment, kp, models, velocity=velocity, acceleration=acceleration,
+                         hold=hold)
+    base = {a: {"stiction.d_b": d_b[a], "stiction.variant": variant} for a in reversal.axes}
+    best, _ = reversal.best_amplitude(base, np.linspace(0.0, upper, points))
+    return best
+
+
+@dataclass(frozen=True)
+class TorqueStepCalibration:
+    """Result of :func:`calibrate_torque_step`, per axis.
+
+    Attributes:
+        u_static: Static breakaway command (``stiction.u_static``), V.
+        u_max: Coulomb torque step in command volts (``stiction.u_max``), V.
+        tau: Integral time of the drive's velocity PI (``stiction.tau``), s.
+        cost: RMS excess following error of the reversal with these constants, mm.
+    """
+
+    u_static: dict[str, float]
+    u_max: dict[str, float]
+    tau: dict[str, float]
+    cost: dict[str, float]
+
+    def params(self, axis: str) -> dict[str, float | str]:
+        """Return the law parameters of ``axis`` (with ``stiction.variant``)."""
+        return {"stiction.variant": "torque_step", "stiction.u_static": self.u_static[axis],
+                "stiction.u_max": self.u_max[axis], "stiction.tau": self.tau[axis]}
+
+
+def calibrate_torque_step(experiment: Experiment, kp: Mapping[str, float],
+                          models: Mapping[str, AxisModel], d_b: Mapping[str, float], *,
+                          taus: Sequence[float] = TAU_GRID,
+                          velocity: float = 5.0, acceleration: float = 100.0, hold: float = 0.1,
+                          upper: float = 0.1, points: int = 11) -> TorqueStepCalibration:
+    """Find the stiction law's torque_step constants per axis on a single-axis reversal.
+
+    The reversal, window and cost are those of :func:`calibrate_u_max`:
+
+    1. u_static: :func:`calibrate_u_max` with the thesis's pulse, which comes out near the
+       static breakaway command Fs / (beta Kp g) of the drive.
+    2. For every tau of ``taus`` (a geometric grid, default 2..32 ms, the integral times of
+       servo drives) the u_max in [0, ``upper``] with the smallest RMS excess error; tau is the
+       minimiser of those smallest costs, refined by a parabola in log tau.
+    3. u_max: the best amplitude at that tau.
+
+    Returns:
+        The constants and the cost they leave, per axis.
+    """
+    u_static = calibrate_u_max(experiment, kp, models, d_b, velocity=velocity,
+                               acceleration=acceleration, hold=hold, upper=upper, points=points)
+    reversal = _Reversal(experiment, kp, models, velocity=velocity, acceleration=acceleration,
+                         hold=hold)
+    axes = reversal.axes
     grid = np.linspace(0.0, upper, points)
-    axes = experiment.axis_names
-    cost = np.empty((points, len(axes)))
-    for j, amplitude in enumerate(grid):
-        params = {a: {KP.name: kp[a], "stiction.u_max": float(amplitude),
-                      "stiction.d_b": d_b[a], "stiction.variant": variant} for a in axes}
-        excess = _excess_error(experiment.run("stiction", params, reference), models, kp, axes)
-        cost[j] = np.sqrt(np.mean(excess[window] ** 2, axis=0))
-    return {a: _parabola_minimum(grid, cost[:, i]) for i, a in enumerate(axes)}
+    lowest = np.empty((len(taus), len(axes)))
+    for j, trial in enumerate(taus):
+        base = {a: {"stiction.d_b": d_b[a], "stiction.variant": "torque_step",
+                    "stiction.u_static": u_static[a], "stiction.tau": float(trial)} for a in axes}
+        _, cost = reversal.best_amplitude(base, grid)
+        lowest[j] = cost.min(axis=0)
+    log_taus = np.log(np.asarray(taus, dtype=float))
+    tau = {a: float(np.exp(_parabola_minimum(log_taus, lowest[:, i])))
+           for i, a in enumerate(axes)}
+    base = {a: {"stiction.d_b": d_b[a], "stiction.variant": "torque_step",
+                "stiction.u_static": u_static[a], "stiction.tau": tau[a]} for a in axes}
+    u_max, _ = reversal.best_amplitude(base, grid)
+    final = reversal.cost({a: {**base[a], "stiction.u_max": u_max[a]} for a in axes})
+    return TorqueStepCalibration(u_static, u_max, tau,
+                                 {a: float(final[i]) for i, a in enumerate(axes)})
+
+
+class _Reversal:
+    """The single-axis velocity reversal of :func:`calibrate_u_max` and its excess error."""
+
+    def __init__(self, experiment: Experiment, kp: Mapping[str, float],
+                 models: Mapping[str, AxisModel], *, velocity: float, acceleration: float,
+                 hold: float) -> None:
+        """Set up the reversal of :func:`reversal_reference` on every axis."""
+        self.experiment = experiment
+        self.axes = experiment.axis_names
+        self._kp = kp
+        self._models = models
+        self._reference, k_rev = reversal_reference(
+            experiment.ts, velocity, acceleration=acceleration, hold=hold, axes=len(self.axes))
+        self._window = slice(k_rev - round(0.02 / experiment.ts),
+                             k_rev + round(0.08 / experiment.ts))
+
+    def cost(self, params: AxisParams) -> np.ndarray:
+        """Return the RMS excess error (mm) per axis of one run of the stiction law."""
+        run = self.experiment.run(
+            "stiction", {a: {KP.name: self._kp[a], **params[a]} for a in self.axes},
+            self._reference)
+        excess = _excess_error(run, self._models, self._kp, self.axes)
+        return np.asarray(np.sqrt(np.mean(excess[self._window] ** 2, axis=0)))
+
+    def best_amplitude(self, base: AxisParams, grid: np.ndarray
+                       ) -> tuple[dict[str, float], np.ndarray]:
+        """Return the best ``stiction.u_max`` per axis (parabola-refined) and the costs.
+
+        The costs are RMS excess errors (mm), shape (grid points, axes).
+        """
+        cost = np.stack([self.cost({a: {**base[a], "stiction.u_max": float(amplitude)}
+                                    for a in self.axes}) for amplitude in grid])
+        best = {a: _parabola_minimum(grid, cost[:, i]) for i, a in enumerate(self.axes)}
+        return best, cost
 
 
 def _parabola_minimum(grid: np.ndarray, cost: np.ndarray) -> float:
-    """Return the minimiser of ``cost`` on ``grid``, refined by a parabola through 3 points."""
+    """Return the minimiser of ``cost`` on a uniform ``grid``, refined by a parabola (3 points)."""
     j = int(np.argmin(cost))
     if j == 0 or j == grid.size - 1:
         return float(grid[j])

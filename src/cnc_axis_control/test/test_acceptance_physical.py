@@ -13,6 +13,11 @@ frictionless plant under matched P, within 80 ms after each reference velocity r
 a 10 mm circle. "Model gain" cases: the X drive is 20 % stronger or weaker than its model.
 
 Cases that miss the target are strict xfails with the measured numbers in the reason.
+
+The thesis's variants (the default ``tracking_error``) miss the model-gain cases; the
+``torque_step`` variant, with its constants measured on the nominal plant by
+``calibrate_torque_step``, meets every case (the ``torque_step`` tests below). There a wrong
+friction estimate scales both its friction constants, u_static and u_max.
 """
 
 from functools import cache
@@ -25,6 +30,8 @@ from scipy.signal import lfilter
 from cnc_axis_control.laws.common import closed_loop
 from cnc_axis_control.procedures import (
     SimulatedExperiment,
+    TorqueStepCalibration,
+    calibrate_torque_step,
     calibrate_u_max,
     measure_breakaway,
 )
@@ -125,14 +132,85 @@ def test_stiction_with_a_wrong_friction_estimate(feed: float, u_scale: float) ->
 
 
 @pytest.mark.parametrize(("feed", "gain"), [
-    pytest.param(1000.0, 1.2, marks=_miss("measured 52 %: the pulse is timed for the model's "
-                                          "10 ms lag, the stronger drive lags 8.3 ms")),
+    pytest.param(1000.0, 1.2, marks=_miss(
+        "measured 52 %: the stronger drive breaks away 7 ms into the pulse, which is dropped "
+        "at d_b while the drive's integrator holds 2/3 of the 2 Fc the reversal needs, so the "
+        "axis sticks again (timing the pulse for the true 8.3 ms lag gives 41 %)")),
     (2000.0, 1.2), (4000.0, 1.2), (1000.0, 0.8), (2000.0, 0.8),
-    pytest.param(4000.0, 0.8, marks=_miss("measured 55 %: the weaker drive lags 12.5 ms, "
-                                          "the pulse comes 2.5 ms early at 444 mm/s^2")),
+    pytest.param(4000.0, 0.8, marks=_miss(
+        "measured 55 %: against the model's 10 ms lag the weaker drive (12.5 ms) shows a "
+        "negative excess error at breakaway, so the pulse is dropped at once and the axis "
+        "sticks again")),
 ])
 def test_stiction_with_a_wrong_model_gain(feed: float, gain: float) -> None:
     assert _reduction("stiction", feed, gain=gain) >= 0.65
+
+
+# ----------------------------------------------------------------------------- torque_step
+
+
+@cache
+def _torque_step_calibration() -> tuple[dict[str, float], TorqueStepCalibration]:
+    """d_b and the torque_step constants measured on the nominal physical plant."""
+    experiment = SimulatedExperiment(physical_machine, {a: context(a) for a in MODELS})
+    d_b = measure_breakaway(experiment, KP).d_b
+    return d_b, calibrate_torque_step(experiment, KP, MODELS, d_b)
+
+
+@cache
+def _torque_step_run(feed: float, gain: float, u_scale: float) -> np.ndarray:
+    """True positions (N, 2) of a 10 mm circle under stiction with variant torque_step."""
+    d_b, calibration = _torque_step_calibration()
+    per_axis = {}
+    for a in MODELS:
+        params: dict[str, object] = {**calibration.params(a), "stiction.d_b": d_b[a]}
+        for name in ("stiction.u_static", "stiction.u_max"):
+            params[name] = float(calibration.params(a)[name]) * u_scale
+        per_axis[a] = params
+    machine = physical_machine(gain={"x": gain})
+    run(laws("stiction", per_axis), machine, circle_program(RADIUS, feed))
+    return np.array(machine.true)
+
+
+def _torque_step_reduction(feed: float, *, gain: float = 1.0, u_scale: float = 1.0) -> float:
+    reference = radial_um(_true_run("p", feed, gain, False), CENTRE, RADIUS)
+    deviation = radial_um(_torque_step_run(feed, gain, u_scale), CENTRE, RADIUS) - reference
+    traj = sample_program(circle_program(RADIUS, feed), dt=1e-3)
+    glitch = max(float(np.abs(deviation[k : k + WINDOW]).max()) for k in reversals(traj))
+    return 1.0 - glitch / _glitch_um("p", feed, gain=gain)
+
+
+def test_torque_step_calibration_finds_the_drives_constants() -> None:
+    # Outside references (cnc_sim_plant.physical_fit.default_axis_params): the integral time
+    # beta Tvi of the velocity PI, 8.4 ms (X) and 8.8 ms (Y), and the Coulomb torque step
+    # 2 Fc / (beta Kp g), 46 mV (X) and 39 mV (Y); the experiment only sees positions.
+    _, calibration = _torque_step_calibration()
+    for axis in MODELS:
+        drive = default_axis_params(axis)
+        friction = drive.friction
+        assert friction is not None
+        per_volt = drive.setpoint_weight * drive.velocity_kp * drive.velocity_gain
+        beta_tvi = drive.setpoint_weight * drive.integral_time
+        assert calibration.tau[axis] == pytest.approx(beta_tvi, rel=0.15), axis
+        assert calibration.u_max[axis] == pytest.approx(2.0 * friction.coulomb / per_volt,
+                                                        rel=0.10), axis
+
+
+@pytest.mark.parametrize("feed", FEEDS)
+def test_torque_step_lowers_the_quadrant_glitch(feed: float) -> None:
+    assert _torque_step_reduction(feed) >= 0.70
+
+
+@pytest.mark.parametrize("u_scale", [0.8, 1.2])
+@pytest.mark.parametrize("feed", FEEDS)
+def test_torque_step_with_a_wrong_friction_estimate(feed: float, u_scale: float) -> None:
+    assert _torque_step_reduction(feed, u_scale=u_scale) >= 0.65
+
+
+@pytest.mark.parametrize("gain", [0.8, 1.2])
+@pytest.mark.parametrize("feed", FEEDS)
+def test_torque_step_with_a_wrong_model_gain(feed: float, gain: float) -> None:
+    assert _torque_step_reduction(feed, gain=gain) >= 0.65
 
 
 # ----------------------------------------------------------------------------- ismc

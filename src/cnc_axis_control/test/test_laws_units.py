@@ -1,7 +1,6 @@
 """Unit tests of the law cores: Taylor coefficients, filters, designs, validators, helpers."""
 
 import dataclasses
-import itertools
 import math
 
 import numpy as np
@@ -15,7 +14,7 @@ from cnc_axis_control.laws import feedforward, ismc, stiction, tseec, zpetc
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext
 from cnc_axis_control.laws.common import (
     BLEND_TIME,
-    CommandBlend,
+    HANDOVER,
     closed_loop,
     error_coefficients,
     gaussian_taps,
@@ -76,16 +75,6 @@ def test_gaussian_taps_are_a_unit_gain_zero_phase_low_pass() -> None:
     np.testing.assert_array_equal(gaussian_taps(500.0, TS), [1.0])  # Nyquist: off
     with pytest.raises(ControllerError, match="cutoff"):
         gaussian_taps(0.0, TS)
-
-
-def test_command_blend_starts_at_the_previous_command_and_fades_out() -> None:
-    blend = CommandBlend(0.01, TS)
-    assert blend.apply(1.0) == 1.0  # no handover: identity
-    blend.arm(Handover(k=5, last_command=3.0))
-    out = [blend.apply(1.0) for _ in range(12)]
-    assert out[0] == pytest.approx(3.0)
-    assert all(a >= b for a, b in itertools.pairwise(out))
-    assert out[-1] == pytest.approx(1.0)
 
 
 # ----------------------------------------------------------------------------- feedforward
@@ -265,7 +254,7 @@ def test_check_stiction() -> None:
 
 
 def test_law_parameters_are_prefixed_by_the_law_or_shared() -> None:
-    shared = {KP.name, BLEND_TIME.name}
+    shared = {KP.name, *(spec.name for spec in HANDOVER)}
     for name, spec in LAWS.items():
         for param in spec.params:
             assert param.name in shared or param.name.startswith(f"{name}."), param.name

@@ -39,7 +39,7 @@ from scipy.optimize import brentq
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import BLEND_TIME, CommandBlend, closed_loop, radial_curvature
+from cnc_axis_control.laws.common import HANDOVER, CommandBlend, closed_loop, radial_curvature
 from cnc_axis_control.laws.p import KP
 from cnc_axis_control.model import AxisModel
 from cnc_sim_plant.interface import ParamSpec
@@ -77,10 +77,10 @@ class FeedforwardLaw:
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r(k) - c a(k) - y(k)), V."""
         shifted = sample.error - self.coefficient * float(sample.acceleration[0])
-        return self._blend.apply(self.kp * shifted)
+        return self._blend.apply(self.kp * shifted, sample)
 
     def handover(self, previous: Handover) -> None:
-        """Blend out the step between the previous law's last command and this law's."""
+        """Hand over from the previous law's last command (a gain change is not blended)."""
         self._blend.arm(previous)
 
 
@@ -170,14 +170,13 @@ def _build(context: LawContext) -> FeedforwardLaw:
             raise ControllerError(f"axis {context.axis}: feedforward.coefficient < 0 needs "
                                   "an axis model")
         coefficient = model_coefficient(context.model, kp)
-    blend = CommandBlend(context.number(BLEND_TIME.name), context.ts)
-    return FeedforwardLaw(kp, coefficient, blend)
+    return FeedforwardLaw(kp, coefficient, CommandBlend.of(context))
 
 
 SPEC = LawSpec(
     name="feedforward",
     summary="P plus radial acceleration feedforward c a for circles (thesis §4.5)",
-    params=(KP, COEFFICIENT, BLEND_TIME),
+    params=(KP, COEFFICIENT, *HANDOVER),
     build=_build,
     validate=check_feedforward,
 )

@@ -61,16 +61,20 @@ disturbance (friction, load, model error). Step by step (§7.3-7.6):
    clipped the integral is not updated in the direction that deepens the saturation
    (conditional integration), and the predictor uses the correction actually applied.
 
-Bumpless handover (the integral sliding mode's own initialisation: sliding starts at the
-switch, without a reaching phase): past commands are set to the previous law's last command,
-past outputs and errors to the last measured values, and the sliding variable found at the
-switch, s_h, becomes a target that decays with the blend time tau (``handover.blend_time``),
-
-    s*(k) = s_h exp(-(k - k_h) Ts / tau),   the law regulates s - s* (u_eq aims at s*(k+d)),
-
-while the integral state I is set so that the first command equals the previous law's last
-command. The new law thus continues the old behaviour and removes the old law's error
-smoothly, instead of at the surface's deadbeat rate.
+Bumpless handover (sliding starts at the switch, without a reaching phase). At a switch the
+law starts in its own steady state on the reference: y = r for the nominal model, so past
+outputs are the reference extrapolated from r, r', r'' and the jerk j (the error and the
+sliding variable are zero), and past commands are the steady command psi_1 r' + psi_2 r'' +
+psi_3 j of the axis (:func:`cnc_axis_control.laws.common.plant_inverse_coefficients`). The
+law runs on the measurement minus the deviation p = y - r from its path, and the handover
+(:class:`~cnc_axis_control.laws.common.HandoverPlan`) adds w = u_prev - u(k0), so the first
+command equals the previous law's last one. While the plan's model still depends on the
+previous law's (unknown) commands, d + deg B samples, p is the measured y - r and w is held;
+then the model continues p, and w takes the axis onto y = r no faster than the steady command
+changes. A gain change (``retune``), and a switch with ``handover.blend_time`` = 0, continue
+from the previous law's last state instead: past commands are its last command, past outputs
+and errors its last measured values, and the integral state is set so that the first command
+equals the previous one.
 """
 
 from __future__ import annotations
@@ -82,7 +86,14 @@ import numpy as np
 
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import BLEND_TIME, trimmed
+from cnc_axis_control.laws.common import (
+    BLEND_TIME,
+    HANDOVER,
+    RATE_FLOOR,
+    HandoverPlan,
+    starting_jerk,
+    trimmed,
+)
 from cnc_axis_control.model import AxisModel
 from cnc_sim_plant.interface import ParamSpec
 from cnc_sim_plant.table_a2 import TABLE_A2_DELAY
@@ -198,18 +209,20 @@ def design_ismc(model: AxisModel, *, bandwidth: float, ki: float, rho: float, ph
 class IsmcLaw:
     """Integral sliding mode control, eqs. (3)-(4), with output limit and anti-windup."""
 
-    def __init__(self, design: IsmcDesign, *, blend_time: float = 0.0) -> None:
+    def __init__(self, design: IsmcDesign, *, plan: HandoverPlan | None = None) -> None:
         """Create the law from its design, at rest.
 
         Args:
             design: The ISMC design.
-            blend_time: Time constant with which the sliding variable found at a handover
-                is steered to zero, s (0: at once).
+            plan: The handover after a switch; None continues from the previous law's last
+                state instead (see the module docstring).
         """
         self.design = design
         self.integral = 0.0
-        self.target = 0.0  # s*(k): the sliding variable's target after a handover
-        self._decay = math.exp(-design.ts / blend_time) if blend_time > 0.0 else 0.0
+        self._plan = plan
+        self._continue: float | None = None  # command to continue from (integral init)
+        self._anchor: list[float] | None = None  # measured p(k), p(k-1), ... of a handover
+        self._offset = 0.0  # w held while the handover's model fills, V
         self._u = np.zeros(len(design.s) - 1)  # u(k-1), u(k-2), ...
         self._y = np.zeros(len(design.g) - 1)  # y(k-1), ...
         self._e = np.zeros(len(design.c) - 1)  # e(k-1), ...
@@ -218,34 +231,70 @@ class IsmcLaw:
         self._started = False
 
     def update(self, sample: AxisSample) -> float:
-        """Return u(k) = clip(u_eq + (ki/b0) I + rho sat(s/phi)), V."""
+        """Return u(k) = clip(u_eq + (ki/b0) I + rho sat(s/phi)), V, plus the handover's w."""
+        previous, plan = self._previous, self._plan
         if not self._started:
             self._start(sample)
-        d = self.design
-        s = sample.error + float(np.dot(d.c[1:], self._e))
-        if self._previous is not None:
-            self.target = s
-        s -= self.target
-        u_eq = self._equivalent(sample)
-        u_sw = d.rho * max(-1.0, min(1.0, s / d.phi))
-        predicted = s - d.b0 * (self._v[0] - self._v[-1])
-        if self._previous is not None:
-            self._bumpless(self._previous.last_command - u_eq - u_sw, predicted)
-        command = self._limited(u_eq + u_sw, predicted)
-        self._push(command, command - u_eq, sample)
-        self.target *= self._decay
-        return command
+            if plan is not None and previous is not None and previous.k >= 0 \
+                    and not previous.retune:
+                self._anchor = []
+                self._offset = previous.last_command
+        if plan is None:
+            return self._sliding(sample)
+        if self._anchor is not None:
+            return self._anchored(sample, plan)
+        if not plan.active:
+            return self._sliding(sample)
+        shifted = sample._replace(measured=sample.measured - plan.deviation())
+        return self._limit(plan.command(self._sliding(shifted), sample))
 
     def handover(self, previous: Handover) -> None:
         """Start from the previous law's state so the first command equals its last one."""
         self._started = False
         self._previous = previous
 
+    def _anchored(self, sample: AxisSample, plan: HandoverPlan) -> float:
+        """Run on y - p with the measured p = y - r while the model's memory fills.
+
+        Until the plan's model no longer needs the previous law's (unknown) commands, the
+        deviation from this law's path y = r is measured and the handover's w is held at
+        u_prev - u(k0), so the first command equals the previous one and the next ones change
+        like this law's own.
+        """
+        assert self._anchor is not None
+        reference = float(sample.position[0])
+        raw = self._sliding(sample._replace(measured=reference))
+        if not self._anchor:
+            self._offset -= raw
+        self._anchor.insert(0, sample.measured - reference)
+        if len(self._anchor) >= plan.memory:
+            plan.begin(deviations=self._anchor, commands=[self._offset], steady=raw,
+                       elapsed=len(self._anchor))
+            self._anchor = None
+        return self._limit(raw + self._offset)
+
+    def _limit(self, command: float) -> float:
+        """Return ``command`` clipped to the output limit."""
+        return max(-self.design.u_limit, min(self.design.u_limit, command))
+
+    def _sliding(self, sample: AxisSample) -> float:
+        """Return the ISMC command of eqs. (3)-(4) for ``sample`` and advance the states."""
+        d = self.design
+        s = sample.error + float(np.dot(d.c[1:], self._e))
+        u_eq = self._equivalent(sample)
+        u_sw = d.rho * max(-1.0, min(1.0, s / d.phi))
+        predicted = s - d.b0 * (self._v[0] - self._v[-1])
+        if self._continue is not None:
+            self._bumpless(self._continue - u_eq - u_sw, predicted)
+        command = self._limited(u_eq + u_sw, predicted)
+        self._push(command, command - u_eq, sample)
+        return command
+
     def _equivalent(self, sample: AxisSample) -> float:
-        """Return u_eq(k) of eq. (3) aiming at s(k+d) = s*(k+d), V."""
+        """Return u_eq(k) of eq. (3) aiming at s(k+d) = 0, V."""
         d = self.design
         future = np.asarray(sample.position[d.delay - len(d.c) + 1 : d.delay + 1])[::-1]
-        cr = float(np.dot(d.c, future)) - self.target * self._decay**d.delay
+        cr = float(np.dot(d.c, future))
         gy = float(d.g[0]) * sample.measured + float(np.dot(d.g[1:], self._y))
         return (cr - gy - float(np.dot(d.s[1:], self._u))) / d.b0
 
@@ -254,7 +303,7 @@ class IsmcLaw:
         d = self.design
         self._v[:] = correction
         self.integral = (d.b0 * correction / d.ki - predicted) if d.ki > 0.0 else 0.0
-        self._previous = None
+        self._continue = None
 
     def _limited(self, base: float, predicted: float) -> float:
         """Add the integral term with conditional integration and clip to the limit."""
@@ -274,19 +323,37 @@ class IsmcLaw:
         self._v = _shifted(self._v, correction)
 
     def _start(self, sample: AxisSample) -> None:
-        """Initialise the histories: at rest, or from the previous law's last state."""
-        y = sample.measured
-        previous = self._previous
-        if previous is None or previous.k < 0:
-            last_u, last_y, last_e = 0.0, y, sample.error
-        else:
-            last_u, last_y, last_e = (previous.last_command, previous.last_measured,
-                                      previous.last_error)
-        self._u[:] = last_u
-        self._y = np.asarray(y - np.arange(1, len(self._y) + 1) * (y - last_y), dtype=float)
-        self._e[:] = last_e
-        self._v[:] = 0.0
+        """Initialise the histories: at rest, in steady state for a handover, or continuing."""
+        previous, plan = self._previous, self._plan
         self._started = True
+        self._previous = None
+        self._v[:] = 0.0
+        self.integral = 0.0
+        if previous is None or previous.k < 0:
+            self._u[:] = 0.0
+            self._y[:] = sample.measured
+            self._e[:] = sample.error
+        elif plan is not None and not previous.retune:
+            self._steady_start(sample, plan)
+        else:
+            y = sample.measured
+            self._u[:] = previous.last_command
+            self._y = np.asarray(y - np.arange(1, len(self._y) + 1) * (y - previous.last_measured),
+                                 dtype=float)
+            self._e[:] = previous.last_error
+            self._continue = previous.last_command
+
+    def _steady_start(self, sample: AxisSample, plan: HandoverPlan) -> None:
+        """Set the histories of the steady state y = r, extrapolated from r, r', r'' and j."""
+        r, v, a = (float(x[0]) for x in (sample.position, sample.velocity, sample.acceleration))
+        jerk = starting_jerk(sample.acceleration, self.design.ts)
+        t = np.arange(1, max(len(self._u), len(self._y), 1) + 1) * self.design.ts
+        past_r = r - v * t + a * t**2 / 2.0 - jerk * t**3 / 6.0
+        past_v, past_a = v - a * t + jerk * t**2 / 2.0, a - jerk * t
+        self._y = past_r[: len(self._y)].copy()
+        self._e[:] = 0.0
+        self._u = np.array([plan.steady_command(pv, pa, jerk)
+                            for pv, pa in zip(past_v, past_a, strict=True)])[: len(self._u)]
 
 
 def _shifted(past: np.ndarray, value: float) -> np.ndarray:
@@ -323,13 +390,16 @@ def _build(context: LawContext) -> IsmcLaw:
         phi=context.number(BOUNDARY_LAYER.name),
         u_limit=context.number(U_LIMIT.name),
     )
-    return IsmcLaw(design, blend_time=context.number(BLEND_TIME.name))
+    blend_time = context.number(BLEND_TIME.name)
+    plan = (HandoverPlan(context.model, floor=context.number(RATE_FLOOR.name),
+                         max_time=blend_time) if blend_time > 0.0 else None)
+    return IsmcLaw(design, plan=plan)
 
 
 SPEC = LawSpec(
     name="ismc",
     summary="Integral sliding mode control from an RST design, bounded output (thesis ch. 7)",
-    params=(BANDWIDTH, KI, SWITCHING_GAIN, BOUNDARY_LAYER, U_LIMIT, BLEND_TIME),
+    params=(BANDWIDTH, KI, SWITCHING_GAIN, BOUNDARY_LAYER, U_LIMIT, *HANDOVER),
     build=_build,
     needs_model=True,
     validate=check_ismc,

@@ -5,15 +5,16 @@
 With the axis velocity gain Kv the loop gain is K = Kp Kv; matching K on both axes removes the
 steady-state contour error of straight lines (see :mod:`cnc_axis_control.gains`). A switch to P
 from another law is blended (:class:`~cnc_axis_control.laws.common.CommandBlend`): a law that
-tracked with almost no lag hands over an error near zero, so Kp e alone would drop the command.
-A change of Kp takes effect at the next sample, unblended.
+tracked with almost no lag hands over an error near zero, so Kp e alone would drop the command;
+the blend moves the axis onto P's lag no faster than the steady command changes. A change of
+Kp takes effect at the next sample, unblended.
 """
 
 from __future__ import annotations
 
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import BLEND_TIME, CommandBlend
+from cnc_axis_control.laws.common import HANDOVER, CommandBlend
 from cnc_sim_plant.interface import ParamSpec
 
 __all__ = ["KP", "SPEC", "ProportionalLaw", "check_p"]
@@ -35,7 +36,7 @@ class ProportionalLaw:
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r(k) - y(k)), blended after a switch."""
         raw = self.kp * sample.error
-        return raw if self._blend is None else self._blend.apply(raw)
+        return raw if self._blend is None else self._blend.apply(raw, sample)
 
     def handover(self, previous: Handover) -> None:
         """Blend from the previous law's last command (a gain change is not blended)."""
@@ -50,14 +51,13 @@ def check_p(context: LawContext) -> str | None:
 
 def build_p(context: LawContext) -> ProportionalLaw:
     """Build the P law of ``context``."""
-    blend = CommandBlend(context.number(BLEND_TIME.name), context.ts)
-    return ProportionalLaw(context.number("kp"), blend)
+    return ProportionalLaw(context.number("kp"), CommandBlend.of(context))
 
 
 SPEC = LawSpec(
     name="p",
     summary="P position control; Kp per axis for matched loop gains Kp*Kv",
-    params=(KP, BLEND_TIME),
+    params=(KP, *HANDOVER),
     build=build_p,
     validate=check_p,
 )

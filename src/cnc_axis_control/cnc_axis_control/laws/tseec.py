@@ -38,8 +38,10 @@ an :class:`AxisController` sees one axis, so this law removes each axis's predic
 *tracking* error instead, which removes the contour error of lines and circles as well
 (and the tangential lag with it), matched axes or not.
 
-At a switch the past corrections are extrapolated from v and a (exact on ramps) and the
-remaining command step is blended out.
+At a switch the past corrections are extrapolated from v, a and the slope-limited jerk
+(:func:`cnc_axis_control.laws.common.starting_jerk`; exact on ramps and parabolas), and the
+handover (:class:`cnc_axis_control.laws.common.CommandBlend`) moves the axis from the
+previous law's path onto this one no faster than the steady command changes.
 """
 
 from __future__ import annotations
@@ -50,10 +52,11 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.common import (
-    BLEND_TIME,
+    HANDOVER,
     CommandBlend,
     gaussian_taps,
     inverse_coefficients,
+    starting_jerk,
 )
 from cnc_axis_control.laws.p import KP
 from cnc_sim_plant.interface import ParamSpec
@@ -135,22 +138,24 @@ class TseecLaw:
         ahead = self.half + 2
         now = np.vstack((sample.velocity[:ahead], sample.acceleration[:ahead]))
         if self._past is None:
-            self._past = self._extrapolate(float(now[0, 0]), float(now[1, 0]))
+            jerk = starting_jerk(now[1], self.ts)
+            self._past = self._extrapolate(float(now[0, 0]), float(now[1, 0]), jerk)
         window = np.hstack((self._past, now))
         delta = corrections(self.phi, window[0], window[1], self.ts)
         self._past = window[:, 1 : self.half + 2]
         correction = self.gain * float(np.dot(self.taps, delta[: len(self.taps)]))
-        return self._blend.apply(self.kp * (sample.error + correction))
+        return self._blend.apply(self.kp * (sample.error + correction), sample)
 
     def handover(self, previous: Handover) -> None:
-        """Restart the filter from the current reference and blend out the command step."""
+        """Restart the filter from the current reference and hand over the command."""
         self._past = None
         self._blend.arm(previous)
 
-    def _extrapolate(self, velocity: float, acceleration: float) -> np.ndarray:
-        """Return v, a at k-M-1 .. k-1 from v(k), a(k) (constant acceleration)."""
+    def _extrapolate(self, velocity: float, acceleration: float, jerk: float) -> np.ndarray:
+        """Return v, a at k-M-1 .. k-1 from v(k), a(k) and the jerk (constant jerk)."""
         t = np.arange(self.half + 1, 0, -1) * self.ts
-        return np.vstack((velocity - acceleration * t, np.full(t.shape, acceleration)))
+        return np.vstack((velocity - acceleration * t + 0.5 * jerk * t**2,
+                          acceleration - jerk * t))
 
 
 def required_preview(context: LawContext) -> int:
@@ -179,7 +184,7 @@ def _build(context: LawContext) -> TseecLaw:
     phi = inverse_coefficients(context.model, kp, order)[1:]
     taps = gaussian_taps(context.number(CUTOFF.name), context.ts)
     return TseecLaw(kp, phi, taps, gain=context.number(GAIN.name), ts=context.ts,
-                    blend=CommandBlend(context.number(BLEND_TIME.name), context.ts))
+                    blend=CommandBlend.of(context))
 
 
 def _default_preview() -> int:
@@ -190,7 +195,7 @@ def _default_preview() -> int:
 SPEC = LawSpec(
     name="tseec",
     summary="P loop with Taylor series expansion error compensation (thesis ch. 6)",
-    params=(KP, GAIN, CUTOFF, ORDER, BLEND_TIME),
+    params=(KP, GAIN, CUTOFF, ORDER, *HANDOVER),
     build=_build,
     needs_model=True,
     validate=check_tseec,

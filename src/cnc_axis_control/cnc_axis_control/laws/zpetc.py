@@ -23,9 +23,10 @@ the perfect tracking controller y = r. The prefilter needs d + s future referenc
     r_c(k) = (w(k) / Kp - sum_{i>=1} ba_i r_c(k - i)) / ba_0,
     u(k) = Kp (r_c(k) - y(k)).
 
-At a switch (and at start) the past r is extrapolated from r, v, a and the past r_c from the
-Taylor series of (2) (r_c = z0 r + z1 v + z2 a, exact on ramps and parabolas), so the
-recursion starts in its steady state; the remaining command step is blended out
+At a switch (and at start) the past r is extrapolated from r, v, a and the jerk j (from the
+preview, slope-limited) and the past r_c from the Taylor series of (2)
+(r_c = z0 r + z1 v + z2 a + z3 j, exact on ramps and parabolas), so the recursion starts in
+its steady state; the handover onto this law's path is bounded in rate
 (:class:`cnc_axis_control.laws.common.CommandBlend`).
 """
 
@@ -39,12 +40,13 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.common import (
-    BLEND_TIME,
+    HANDOVER,
     CommandBlend,
     ReferenceHistory,
     closed_loop,
     series_of,
     series_quotient,
+    starting_jerk,
     to_time_units,
     trimmed,
 )
@@ -72,7 +74,7 @@ class ZpetcDesign:
         cancelled: B^a coefficients (q^0, q^-1, ...), mm/V.
         uncancelled: B^u coefficients, monic.
         lead: d + s, future samples needed.
-        taylor: z0, z1, z2 of the prefilter's Taylor series (s^i) for the initial state.
+        taylor: z0..z3 of the prefilter's Taylor series (s^i) for the initial state.
     """
 
     kp: float
@@ -107,8 +109,8 @@ def design_zpetc(model: AxisModel, kp: float, zero_radius: float) -> ZpetcDesign
     dc = float(np.sum(uncancelled))
     numerator = np.convolve(den, uncancelled[::-1]) / dc**2
     lead = model.delay + len(uncancelled) - 1
-    taylor = series_quotient(series_of(numerator, 2, shift=lead),
-                             kp * series_of(cancelled, 2))
+    taylor = series_quotient(series_of(numerator, 3, shift=lead),
+                             kp * series_of(cancelled, 3))
     return ZpetcDesign(kp, numerator, cancelled, uncancelled, lead,
                        to_time_units(taylor, model.ts))
 
@@ -137,22 +139,24 @@ class ZpetcLaw:
         compensated = (w / d.kp - past) / d.cancelled[0]
         self._reference.push(float(sample.position[0]))
         self._compensated.push(compensated)
-        return self._blend.apply(d.kp * (compensated - sample.measured))
+        return self._blend.apply(d.kp * (compensated - sample.measured), sample)
 
     def handover(self, previous: Handover) -> None:
-        """Restart the prefilter in steady state and blend out the command step."""
+        """Restart the prefilter in steady state and hand over the command."""
         self._reference.ready = False
         self._blend.arm(previous)
 
     def _start(self, sample: AxisSample) -> None:
-        """Extrapolate the past r and r_c from the current r, v, a."""
+        """Extrapolate the past r and r_c from the current r, v, a and the jerk j."""
         r, v, a = (float(x[0]) for x in (sample.position, sample.velocity, sample.acceleration))
-        self._reference.fill(r, v, a)
-        z0, z1, z2 = self.design.taylor
+        j = starting_jerk(sample.acceleration, self.ts)
+        self._reference.fill(r, v, a, j)
+        z0, z1, z2, z3 = self.design.taylor
         n = self._compensated.length
         t = np.arange(1, n + 1) * self.ts
-        self._compensated.values = (z0 * (r - v * t + 0.5 * a * t**2)
-                                    + z1 * (v - a * t) + z2 * a)
+        self._compensated.values = (z0 * (r - v * t + 0.5 * a * t**2 - j * t**3 / 6.0)
+                                    + z1 * (v - a * t + 0.5 * j * t**2) + z2 * (a - j * t)
+                                    + z3 * j)
         self._compensated.ready = True
 
 
@@ -185,13 +189,13 @@ def _build(context: LawContext) -> ZpetcLaw:
         raise ControllerError(f"axis {context.axis}: zpetc needs an axis model")
     design = design_zpetc(context.model, context.number(KP.name),
                           context.number(ZERO_RADIUS.name))
-    return ZpetcLaw(design, context.ts, CommandBlend(context.number(BLEND_TIME.name), context.ts))
+    return ZpetcLaw(design, context.ts, CommandBlend.of(context))
 
 
 SPEC = LawSpec(
     name="zpetc",
     summary="P loop with Tomizuka's zero-phase-error tracking prefilter (thesis §6.4)",
-    params=(KP, ZERO_RADIUS, BLEND_TIME),
+    params=(KP, ZERO_RADIUS, *HANDOVER),
     build=_build,
     needs_model=True,
     validate=check_zpetc,
