@@ -11,7 +11,9 @@ computation of the lockstep graph), the matrix
   (c) the physical drive with its default friction, a 1 µm encoder and the +-10 V DAC;
 * laws: every registered law, with matched P gains (K = 100/s) and its defaults; the stiction
   law's d_b and u_max are measured first on the nominal physical plant with the procedures of
-  :mod:`cnc_axis_control.procedures` (never tuned on the tests).
+  :mod:`cnc_axis_control.procedures` (never tuned on the tests). One more row,
+  ``stiction:torque_step``, runs the stiction law's torque_step variant with its constants
+  from ``calibrate_torque_step`` on the same plant.
 
 Figures per run: max, RMS and mean |contour error| (µm, measured positions against the exact
 path, over the whole run), the steady-state max, the quadrant-glitch height of circles
@@ -33,7 +35,12 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.base import LawContext
 from cnc_axis_control.model import AxisModel
-from cnc_axis_control.procedures import SimulatedExperiment, calibrate_u_max, measure_breakaway
+from cnc_axis_control.procedures import (
+    SimulatedExperiment,
+    calibrate_torque_step,
+    calibrate_u_max,
+    measure_breakaway,
+)
 from cnc_axis_control.registry import build_law, law_names
 from cnc_axis_control.settings import node_specs
 from cnc_interpolator.circular import circle_figures
@@ -115,12 +122,26 @@ def base_contexts(extra: Mapping[str, Mapping[str, object]] | None = None
                           MODELS[a], PREVIEW) for a in MODELS}
 
 
-def measured_stiction_params() -> dict[str, dict[str, float]]:
-    """d_b and u_max of every axis, measured on the nominal physical plant (§5.3-5.4)."""
+VARIANT_ROWS = {"stiction:torque_step": "stiction"}
+"""Extra rows: a law run with one of its variants (label: law)."""
+
+
+def measured_stiction_params() -> dict[str, dict[str, dict[str, float | str]]]:
+    """Stiction parameters per row label and axis, measured on the nominal physical plant.
+
+    ``stiction``: d_b and u_max (§5.3-5.4); ``stiction:torque_step``: d_b and the torque-step
+    constants of :func:`~cnc_axis_control.procedures.calibrate_torque_step`.
+    """
     experiment = SimulatedExperiment(lambda: machine_for(CONDITIONS[-1]), base_contexts())
     breakaway = measure_breakaway(experiment, KP)
     u_max = calibrate_u_max(experiment, KP, MODELS, breakaway.d_b)
-    return {a: {"stiction.d_b": breakaway.d_b[a], "stiction.u_max": u_max[a]} for a in MODELS}
+    steps = calibrate_torque_step(experiment, KP, MODELS, breakaway.d_b)
+    return {
+        "stiction": {a: {"stiction.d_b": breakaway.d_b[a], "stiction.u_max": u_max[a]}
+                     for a in MODELS},
+        "stiction:torque_step": {a: {"stiction.d_b": breakaway.d_b[a], **steps.params(a)}
+                                 for a in MODELS},
+    }
 
 
 @dataclass(frozen=True)
@@ -156,9 +177,10 @@ class CaseResult:
 
 
 def run_case(case: Case, contexts: Mapping[str, LawContext]) -> CaseResult:
-    """Simulate one case and compute its figures."""
+    """Simulate one case (row label ``case.law``) and compute its figures."""
     traj = sample_program(case.test.program, dt=TS)
-    laws = {a: build_law(case.law, c) for a, c in contexts.items()}
+    law = VARIANT_ROWS.get(case.law, case.law)
+    laws = {a: build_law(law, c) for a, c in contexts.items()}
     run = simulate(laws, machine_for(case.condition),
                    np.stack([traj.position, traj.velocity, traj.acceleration]), preview=PREVIEW)
     error_um = contour_error(case.test.program.segments, run.measured) * 1e3
@@ -177,22 +199,33 @@ def run_case(case: Case, contexts: Mapping[str, LawContext]) -> CaseResult:
         float(np.abs(run.command).max()), angle, error_um[traj.segment == 0], radial)
 
 
+def row_labels(laws: tuple[str, ...] | None = None) -> list[str]:
+    """The rows: ``laws`` (default every registered law), each followed by its variant rows."""
+    labels = []
+    for law in laws or law_names():
+        labels.append(law)
+        labels += [label for label, of in VARIANT_ROWS.items() if of == law]
+    return labels
+
+
 def cases(laws: tuple[str, ...] | None = None) -> Iterator[Case]:
-    """Every case of the matrix, condition by condition."""
+    """Every case of the matrix, condition by condition (``Case.law`` is the row label)."""
     for condition in CONDITIONS:
         for test in TESTS:
-            for law in laws or law_names():
-                yield Case(law, test, condition)
+            for label in row_labels(laws):
+                yield Case(label, test, condition)
 
 
 def evaluate(*, laws: tuple[str, ...] | None = None,
              progress: Callable[[int, int], None] | None = None) -> list[CaseResult]:
     """Run the whole matrix; ``progress(done, total)`` is called after each case."""
-    contexts = base_contexts(measured_stiction_params())
+    measured = measured_stiction_params()
+    default = base_contexts(measured["stiction"])
+    contexts = {label: base_contexts(measured[label]) for label in VARIANT_ROWS}
     todo = list(cases(laws))
     results = []
     for i, case in enumerate(todo):
-        results.append(run_case(case, contexts))
+        results.append(run_case(case, contexts.get(case.law, default)))
         if progress is not None:
             progress(i + 1, len(todo))
     return results
