@@ -84,6 +84,14 @@ def run_job(
     return JobRun(process.returncode, output, run_dir, time.monotonic() - start)
 
 
+def stop_job(process: subprocess.Popen[str]) -> str:
+    """Kill a started job's whole session and return what it printed."""
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGKILL)
+    output, _ = process.communicate()
+    return output
+
+
 def finish(process: subprocess.Popen[str], timeout: float) -> str:
     """Wait for ``process`` (its session is killed after ``timeout`` s); return its output."""
     try:

@@ -6,8 +6,9 @@ import subprocess
 import time
 
 import numpy as np
+import pytest
 import rclpy
-from graph_helpers import CNC, start_job
+from graph_helpers import CNC, start_job, stop_job
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -15,7 +16,7 @@ from cnc_axis_control.registry import law_names
 from cnc_tools.param_tool import get_parameters, set_parameters
 
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
-        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 150.0]}]}
+        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]}]}
 
 
 def _param(*words: str) -> subprocess.CompletedProcess[str]:
@@ -41,7 +42,9 @@ def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:
     deadline = time.monotonic() + 60.0
     while len(commands) < 500 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    assert len(commands) >= 500, "the run did not start"
+    if len(commands) < 500:
+        output = stop_job(process)
+        pytest.fail(f"{len(commands)} commands of axis_y seen within 60 s; the run:\n{output}")
 
     # The command-line tool, as a user runs it ...
     listed = _param("list", "/axis_y")

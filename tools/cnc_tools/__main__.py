@@ -45,7 +45,10 @@ def _identify(args: argparse.Namespace) -> int:
 def _param(args: argparse.Namespace) -> int:
     from cnc_tools import param_tool  # noqa: PLC0415
 
-    return param_tool.main([args.verb, args.node, *args.rest])
+    words = [args.verb, args.node, *args.rest]
+    if args.timeout is None:
+        return param_tool.main(words)
+    return param_tool.main(words, timeout=args.timeout)
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -183,6 +186,9 @@ def _parser() -> argparse.ArgumentParser:
     param.add_argument("verb", choices=("list", "get", "set"))
     param.add_argument("node", help="node name, e.g. /axis_x")
     param.add_argument("rest", nargs="*", help="names, or name value pairs for set")
+    param.add_argument("--timeout", type=float,
+                       help="seconds to wait for the node's services and each answer "
+                       "(default 15)")
     param.set_defaults(func=_param)
     evaluation = sub.add_parser("evaluate", help="run every law on every standard test")
     evaluation.add_argument("--laws", nargs="*", help="laws to include (default: all)")

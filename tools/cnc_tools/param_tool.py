@@ -5,13 +5,18 @@ There is no ``ros2 param`` here; this does the same with rclpy's parameter clien
     cnc param list /axis_x
     cnc param get /axis_x kp controller
     cnc param set /axis_x kp 5.0 controller p
+    cnc param --timeout 30 get /axis_x kp
 
-Values are parsed as YAML (``5.0`` is a double, ``[1, 2]`` a list, ``p`` a string). A rejected
-change prints the node's reason and makes the command exit with status 1.
+``--timeout`` bounds the wait for the node's parameter services and for each answer (default
+15 s: a new process must first discover the graph, which took over 5 s on a loaded 2-core
+machine running a real-time graph). Values are parsed as YAML (``5.0`` is a double,
+``[1, 2]`` a list, ``p`` a string). A rejected change prints the node's reason and makes the
+command exit with status 1.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 import weakref
@@ -41,6 +46,7 @@ class ParamToolError(RuntimeError):
 _CLIENTS: weakref.WeakKeyDictionary[Node, dict[str, AsyncParameterClient]] = (
     weakref.WeakKeyDictionary())
 _PROBE_S = 1.0
+CLI_TIMEOUT_S = 15.0
 
 
 def _client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
@@ -135,25 +141,33 @@ def parse_assignments(words: Sequence[str]) -> list[tuple[str, Any]]:
     return pairs
 
 
-def main(argv: Sequence[str]) -> int:
-    """``list NODE`` | ``get NODE NAME...`` | ``set NODE NAME VALUE...``; return exit code."""
-    if len(argv) < 2 or argv[0] not in ("list", "get", "set"):
+def main(argv: Sequence[str], *, timeout: float = CLI_TIMEOUT_S) -> int:
+    """``list NODE`` | ``get NODE NAME...`` | ``set NODE NAME VALUE...``; return exit code.
+
+    ``timeout`` (s) bounds the wait for the services and for each answer.
+    """
+    if not math.isfinite(timeout) or timeout <= 0.0:
+        print(f"error: --timeout={timeout} s must be positive and finite", file=sys.stderr)
+        return 2
+    words = list(argv)
+    if len(words) < 2 or words[0] not in ("list", "get", "set"):
         print(__doc__, file=sys.stderr)
         return 2
-    verb, target, rest = argv[0], argv[1], list(argv[2:])
+    verb, target, rest = words[0], words[1], list(words[2:])
     rclpy.init(args=[])
     node = rclpy.create_node("cnc_param_tool")
     try:
         if verb == "list":
-            for name, description in list_parameters(node, target):
+            for name, description in list_parameters(node, target, timeout=timeout):
                 print(f"{name:<28}{description}")
             return 0
         if verb == "get":
-            for name, value in get_parameters(node, target, rest).items():
+            for name, value in get_parameters(node, target, rest, timeout=timeout).items():
                 print(f"{name}: {value!r}")
             return 0
         code = 0
-        for name, ok, reason in set_parameters(node, target, parse_assignments(rest)):
+        pairs = parse_assignments(rest)
+        for name, ok, reason in set_parameters(node, target, pairs, timeout=timeout):
             print(f"{name}: {'set' if ok else 'rejected: ' + reason}")
             code = code if ok else 1
         return code

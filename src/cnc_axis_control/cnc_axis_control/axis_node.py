@@ -40,6 +40,7 @@ from cnc_sim_plant.ros_codecs import decode_reference
 from cnc_sim_plant.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
+    NEWEST_QOS,
     REFERENCE_QOS,
     STREAM_QOS,
     GraphNode,
@@ -76,7 +77,7 @@ class AxisNode(GraphNode):
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference,
                                  REFERENCE_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
-                                 STREAM_QOS, raw=True)
+                                 NEWEST_QOS, raw=True)
         self.grid = SampleGrid(self.ts)
         self.create_subscription(String, PROGRAM_TOPIC, self._on_program, LATCHED_QOS)
         self.create_timer(0.1, self._on_watchdog)

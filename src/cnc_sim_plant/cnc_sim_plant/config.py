@@ -210,8 +210,9 @@ def plant_specs() -> list[ParamSpec]:
         ParamSpec(
             "max_consecutive_misses",
             250,
-            "Realtime: this many consecutive samples without an axis's "
-            "command in time is a fault (commands forced to 0 V).",
+            "Realtime: this many consecutive samples in which an axis answered neither the "
+            "current nor the previous sample in time is a fault (commands forced to 0 V); an "
+            "axis that answers every sample a period late counts as deadline misses only.",
             "samples",
             1,
             1_000_000,

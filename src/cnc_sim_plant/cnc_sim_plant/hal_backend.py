@@ -240,6 +240,15 @@ class HalMachine:
         self.enabled = True
         self._measured_k = -1
 
+    def hold(self) -> None:
+        """Between samples (sample 0 waiting for the axis nodes): check the drives, beat on.
+
+        Raises:
+            PlantError: a drive reports a fault or dropped its ready signal (made safe first).
+        """
+        self._raise_on_fault(f"waiting for sample {self.k}")
+        self.beat()
+
     def safe_stop(self) -> None:
         """0 V on every command, every enable and the watchdog enable dropped (idempotent)."""
         if self.closed:

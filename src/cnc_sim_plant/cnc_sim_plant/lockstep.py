@@ -9,10 +9,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CommandGate", "TickStats", "TimingSummary"]
+__all__ = ["CommandGate", "RealtimeTick", "TickStats", "TimingSummary"]
+
+
+class RealtimeTick(NamedTuple):
+    """What a real-time tick applies.
+
+    Attributes:
+        commands: The newest command of each axis (axis order), V.
+        late: Axes whose command for this sample had not arrived (deadline misses).
+        stale: Axes whose newest command is older than the previous sample's: they are not
+            keeping up (a late axis still answered the previous sample in time).
+    """
+
+    commands: list[float]
+    late: list[str]
+    stale: list[str]
 
 
 class CommandGate:
@@ -24,19 +40,28 @@ class CommandGate:
         self.k = 0
         self._commands: dict[str, float] = {}
         self.latest: dict[str, float] = dict.fromkeys(axes, 0.0)
+        self._latest_k: dict[str, int] = dict.fromkeys(axes, -1)
 
     def offer(self, axis: str, k: int, command: float) -> bool:
         """Record ``axis``'s command for sample ``k``; return True once sample k is complete.
+
+        A late command (k before the current sample, newer than any seen from that axis) does
+        not complete a sample, but it becomes the axis's newest command: in real time it is
+        applied at the next tick rather than dropped, so an axis that runs a sample behind still
+        controls the machine (each such sample still counts as a deadline miss).
 
         Raises:
             KeyError: ``axis`` is not an axis of the machine.
         """
         if axis not in self.latest:
             raise KeyError(f"command from unknown axis {axis!r}; axes are {', '.join(self.axes)}")
-        if k != self.k:
+        if k <= self._latest_k[axis] or k > self.k:
             return False  # a resend of an old sample, or a command from a confused peer
-        self._commands[axis] = command
         self.latest[axis] = command
+        self._latest_k[axis] = k
+        if k < self.k:
+            return False
+        self._commands[axis] = command
         return len(self._commands) == len(self.axes)
 
     def missing(self) -> list[str]:
@@ -50,13 +75,14 @@ class CommandGate:
         self.k += 1
         return commands
 
-    def take_latest(self) -> tuple[list[float], list[str]]:
-        """Real time: return the newest command of each axis and the axes that were late."""
+    def take_latest(self) -> RealtimeTick:
+        """Real time: return the newest commands, the late and the stale axes; move to k+1."""
         late = self.missing()
+        stale = [a for a in late if self._latest_k[a] < self.k - 1]
         commands = [self.latest[a] for a in self.axes]
         self._commands.clear()
         self.k += 1
-        return commands, late
+        return RealtimeTick(commands, late, stale)
 
 
 @dataclass(frozen=True)

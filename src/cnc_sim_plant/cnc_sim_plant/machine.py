@@ -29,9 +29,10 @@ class MachineBackend(Protocol):
     """What the plant node drives: the simulated :class:`Machine`, or a driver to real axes.
 
     Sample k: :meth:`measure` gives y(k); :meth:`advance` applies u(k) and moves to k+1.
-    :meth:`enable` runs before sample 0 (a driver's enable handshake), :meth:`safe_stop` puts
-    every axis in a safe state (0 V, disabled) on a fault, and :meth:`close` releases the
-    driver; a simulation has nothing to do in any of the three.
+    :meth:`enable` runs before sample 0 (a driver's enable handshake), :meth:`hold` keeps the
+    enabled axes alive while sample 0 waits for the axis nodes, :meth:`safe_stop` puts every
+    axis in a safe state (0 V, disabled) on a fault, and :meth:`close` releases the driver; a
+    simulation has nothing to do in any of the four.
     """
 
     axis_names: tuple[str, ...]
@@ -47,6 +48,10 @@ class MachineBackend(Protocol):
 
     def enable(self) -> None:
         """Bring the axes up before sample 0 (raises PlantError when they do not come up)."""
+        ...
+
+    def hold(self) -> None:
+        """Keep the enabled axes alive between samples (raises PlantError on a drive fault)."""
         ...
 
     def safe_stop(self) -> None:
@@ -133,6 +138,9 @@ class Machine:
 
     def enable(self) -> None:
         """Nothing to bring up in a simulation."""
+
+    def hold(self) -> None:
+        """Nothing to keep alive in a simulation."""
 
     def safe_stop(self) -> None:
         """Nothing to make safe in a simulation."""

@@ -2,9 +2,12 @@
 
 Lockstep (default): publish y(k) on /cnc/joint_states, wait until every axis sent u(k), apply
 them, publish y(k+1). A waiting sample is re-published every ``resend_period``; an axis silent
-for ``peer_timeout`` is a fault that names it. Real time: a wall-clock timer ticks every Ts and
-applies the newest command of each axis; late commands count as deadline misses, and an axis
-silent for ``command_timeout`` or late ``max_consecutive_misses`` times in a row is a fault.
+for ``peer_timeout`` is a fault that names it. Real time: sample 0 is re-published the same way
+until every axis has answered it (discovery may finish later on the axes' side), and only then
+does a wall-clock timer start; it ticks every Ts and applies the newest command of each axis.
+Late commands count as deadline misses. An axis silent for ``command_timeout`` is a fault, and
+so is one that answered neither the current nor the previous sample in time at
+``max_consecutive_misses`` ticks in a row (an axis a period late keeps control).
 
 The backend (``sim`` or ``hal``) is enabled before sample 0 and made safe (0 V, disabled) on
 every fault and at exit; the rest of the graph cannot tell the backends apart.
@@ -81,7 +84,7 @@ class PlantNode(GraphNode):
         self._last_publish = 0.0
         self._created = time.monotonic()
         self._last_command = dict.fromkeys(self.settings.axes, self._created)
-        self._late_in_a_row = dict.fromkeys(self.settings.axes, 0)
+        self._stale_in_a_row = dict.fromkeys(self.settings.axes, 0)
         self._joint_names = list(self.settings.axes)
         self._publish_clock = bool(self._param("publish_clock"))
         self._clock_listened = True
@@ -140,10 +143,7 @@ class PlantNode(GraphNode):
                 return
             self._started = True
             self.get_logger().info("plant: all axis nodes connected, starting")
-            now = time.monotonic()
-            self._last_command = dict.fromkeys(self.settings.axes, now)
-            if self.settings.mode == "realtime":
-                self._rt_timer = self.create_timer(self.settings.ts, self._on_tick)
+            self._last_command = dict.fromkeys(self.settings.axes, time.monotonic())
             self._publish_sample()
             return
         if time.monotonic() - self._created > self._param("startup_timeout"):
@@ -178,8 +178,18 @@ class PlantNode(GraphNode):
             self.get_logger().error(f"plant: ignoring malformed command: {error}")
             return
         self._last_command[msg.name[0]] = time.monotonic()
-        if complete and self.settings.mode == "lockstep" and self._started:
+        if not (complete and self._started):
+            return
+        if self.settings.mode == "lockstep":
             self._step(self.gate.take())
+        elif self._rt_timer is None:
+            self._start_clock()
+
+    def _start_clock(self) -> None:
+        """Real time: every axis answered sample 0, so the wall clock starts now."""
+        self._last_command = dict.fromkeys(self.settings.axes, time.monotonic())
+        self._rt_timer = self.create_timer(self.settings.ts, self._on_tick)
+        self.get_logger().info("plant: every axis answered sample 0, running in real time")
 
     def _step(self, commands: list[float]) -> None:
         try:
@@ -187,7 +197,7 @@ class PlantNode(GraphNode):
         except PlantError as error:
             self.finish(f"plant: fault: {error}")
             return
-        if self.machine.k == 1:
+        if self.machine.k == 1 and self.settings.mode == "lockstep":
             # Discovery may finish later on the axes' side than on ours: only now is it done.
             self.get_logger().info("plant: every axis answered sample 0, running")
         if not self._maybe_finish():
@@ -197,16 +207,16 @@ class PlantNode(GraphNode):
         if self.finished.done():
             return
         self.stats.tick(time.monotonic_ns())
-        commands, late = self.gate.take_latest()
-        if late:
+        tick = self.gate.take_latest()
+        if tick.late:
             self.stats.misses += 1
-        fault = self._realtime_fault(late, time.monotonic())
+        fault = self._realtime_fault(tick.stale, time.monotonic())
         if fault is not None:
             self.finish(f"plant: fault: {fault}")
             return
-        self._step(commands)
+        self._step(tick.commands)
 
-    def _realtime_fault(self, late: list[str], now: float) -> str | None:
+    def _realtime_fault(self, stale: list[str], now: float) -> str | None:
         """The command watchdog and the deadline-miss limit of real-time mode."""
         limit = float(self._param("command_timeout"))
         silent = [a for a, t in self._last_command.items() if now - t > limit]
@@ -216,9 +226,10 @@ class PlantNode(GraphNode):
                     f"at sample {self.machine.k}; commands forced to 0 V")
         most = int(self._param("max_consecutive_misses"))
         for axis in self.settings.axes:
-            self._late_in_a_row[axis] = self._late_in_a_row[axis] + 1 if axis in late else 0
-            if self._late_in_a_row[axis] >= most:
-                return (f"axis_{axis} missed {self._late_in_a_row[axis]} deadlines in a row "
+            self._stale_in_a_row[axis] = self._stale_in_a_row[axis] + 1 if axis in stale else 0
+            if self._stale_in_a_row[axis] >= most:
+                return (f"axis_{axis} missed {self._stale_in_a_row[axis]} deadlines in a row, "
+                        "answering neither the current nor the previous sample in time "
                         f"(max_consecutive_misses {most}) at sample {self.machine.k}; "
                         "commands forced to 0 V")
         return None
@@ -244,8 +255,14 @@ class PlantNode(GraphNode):
         if not self._started:
             self._try_start()
             return
-        if self.settings.mode != "lockstep":
-            return
+        if self._rt_timer is not None:
+            return  # real time and running: the ticks watch the axes
+        if self.settings.mode == "realtime":
+            try:
+                self.machine.hold()  # sample 0 waits for the axes: keep the drives alive
+            except PlantError as error:
+                self.finish(f"plant: fault: {error}")
+                return
         now = time.monotonic()
         waited = now - self._waiting_since
         # Until the first sample is answered, discovery may still be settling on either side.

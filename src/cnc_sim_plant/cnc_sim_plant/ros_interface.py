@@ -34,6 +34,7 @@ from cnc_sim_plant.interface import JOINT_STATES_TOPIC, ParamSpec, check_in_rang
 __all__ = [
     "ACK_TIMEOUT",
     "LATCHED_QOS",
+    "NEWEST_QOS",
     "REFERENCE_QOS",
     "STREAM_QOS",
     "GraphNode",
@@ -51,6 +52,12 @@ ACK_TIMEOUT = Duration(seconds=1.0)
 # of discovery completes late still gets every sample from the writer's history.
 STREAM_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE
+)
+# The axis nodes' joint_states: only the newest sample matters. In lockstep one sample is
+# outstanding at a time, so nothing is lost; in real time an axis that fell behind (a stall)
+# answers the newest sample next instead of working through a backlog of stale ones.
+NEWEST_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
 # Reference chunks: late subscribers get the recent chunks (the interpolator stays a few ahead).
 REFERENCE_QOS = QoSProfile(

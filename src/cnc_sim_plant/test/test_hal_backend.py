@@ -133,6 +133,21 @@ def test_a_drive_fault_while_running_stops_the_machine_safely() -> None:
     _assert_safe(pins)
 
 
+def test_hold_beats_while_sample_0_waits_and_stops_safely_on_a_fault() -> None:
+    pins = FakePins()
+    machine = _enabled(pins)
+    before = pins.heartbeats
+    for _ in range(3):
+        machine.hold()
+    assert pins.heartbeats == before + 3  # HAL's watchdog keeps seeing a live plant
+    assert machine.k == 0
+    assert machine.enabled
+    pins.values["y.fault"] = True
+    with pytest.raises(PlantError, match=r"drive fault on axis y waiting for sample 0"):
+        machine.hold()
+    _assert_safe(pins)
+
+
 def test_a_drive_that_drops_ready_while_running_is_a_fault() -> None:
     pins = FakePins()
     machine = _enabled(pins)

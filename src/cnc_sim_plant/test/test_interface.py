@@ -35,6 +35,25 @@ def test_gate_completes_only_with_every_axis() -> None:
         gate.offer("z", 1, 0.0)
 
 
+def test_late_command_is_the_newest_but_completes_nothing() -> None:
+    # Real time: the tick for sample 0 passed without y's command; it arrives during sample 1.
+    gate = CommandGate(("x", "y"))
+    gate.offer("x", 0, 1.0)
+    assert gate.take_latest() == ([1.0, 0.0], ["y"], [])  # late; nothing older to go stale
+    assert not gate.offer("y", 0, 2.0)  # late: sample 1 is not complete ...
+    assert gate.missing() == ["x", "y"]
+    assert gate.latest == {"x": 1.0, "y": 2.0}  # ... but the next tick applies it
+    assert not gate.offer("y", 0, 9.0)  # a resend of the same sample changes nothing
+    assert gate.latest["y"] == 2.0
+    gate.offer("x", 1, 3.0)
+    assert gate.take_latest() == ([3.0, 2.0], ["y"], [])  # one sample late, not stale
+    assert not gate.offer("y", 1, 4.0)
+    gate.offer("x", 2, 5.0)
+    assert gate.take_latest() == ([5.0, 4.0], ["y"], [])  # a sample behind, every sample
+    gate.offer("x", 3, 6.0)
+    assert gate.take_latest() == ([6.0, 4.0], ["y"], ["y"])  # nothing new since sample 1
+
+
 def test_tick_stats_against_numpy() -> None:
     stats = TickStats()
     periods = np.random.default_rng(1).integers(900_000, 1_100_000, 500)  # ns

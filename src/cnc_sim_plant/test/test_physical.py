@@ -203,6 +203,13 @@ def test_step_response_matches_table_in_micrometres(
 # -- the config file and the ROS parameters ------------------------------------------------------
 
 
+# The least-squares fit stops where its optimum is flat to about 1e-8 (relative) along the
+# drive's PI gain and torque lag, and where exactly depends on floating-point rounding: another
+# CPU gave a refit 1.5e-8 away from the stored values. A stale file (a changed fit or friction
+# default) is off by orders of magnitude more.
+FIT_REPRODUCIBILITY = 1e-6
+
+
 def load_config() -> dict[str, object]:
     with CONFIG.open() as stream:
         data = yaml.safe_load(stream)
@@ -221,7 +228,8 @@ def test_config_holds_the_default_fit(axis: str) -> None:
         if field.name == "friction":
             assert dataclasses.astuple(got) == pytest.approx(dataclasses.astuple(want), rel=1e-12)
         else:
-            assert got == pytest.approx(want, rel=1e-8), field.name
+            # FIT_REPRODUCIBILITY: the optimum is flat to ~1e-8 along some parameters.
+            assert got == pytest.approx(want, rel=FIT_REPRODUCIBILITY), field.name
     report = fit_error(from_file, TABLE_A2[axis])
     assert report.magnitude_percent < MAG_TOL
     assert report.phase_degrees < PHASE_TOL

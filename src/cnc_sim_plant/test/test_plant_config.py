@@ -30,7 +30,8 @@ def test_physical_defaults_are_the_fit_and_the_config_file(axis: str) -> None:
     stored = {f"physical.{axis}.{k}": v for k, v in PHYSICAL_DEFAULTS[axis].items()}
     assert set(fresh) == set(stored)
     for name, value in fresh.items():
-        assert stored[name] == pytest.approx(value, rel=1e-9), name
+        # A refit differs from the stored fit by ~1e-8 across CPUs (see test_physical.py).
+        assert stored[name] == pytest.approx(value, rel=1e-6), name
     config = yaml.safe_load((CONFIG / "physical_axes.yaml").read_text())
     for name, value in stored.items():
         assert config["plant"]["ros__parameters"][name] == pytest.approx(value, rel=1e-12), name
