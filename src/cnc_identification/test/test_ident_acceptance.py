@@ -14,6 +14,10 @@ What is checked, and why the coefficient target differs from "1 % at 0.2 um":
   largely cancel in the frequency response), so the test requires every coefficient
   error to be within 4 Cramer-Rao standard deviations instead (the differenced-output
   CLOE criterion is not efficient, so its errors are typically 1-2.5 sigma_CRB).
+* Over noise seeds, F-CLOE's spread is that of the bound or wider (not efficient) and no seed
+  meets 1 % on every coefficient (:func:`test_spread_over_seeds_is_the_cramer_rao_bound`).
+  A 40-seed run measured sigma 15.0 % for X's b2 and 15.5 % for Y's a2, and a finite-sample
+  mean error of 0.4-0.6 sigma (Y: a1 +6.1 +- 1.6 %, a2 -9.7 +- 2.5 %; X: b2 +6.2 +- 2.4 %).
 * With 100 times less noise (2 nm), where the bound allows it, every coefficient is within
   1 %; without noise the methods are exact (test_ident_cloe.py).
 """
@@ -95,3 +99,25 @@ def test_every_coefficient_within_one_percent_at_2nm(axis, method):
     errors = coefficient_errors(res.model, axis)
     assert np.all(errors <= 0.01), errors
     assert frequency_response_error(res.model, axis) <= 0.0005
+
+
+SEEDS = range(1, 13)  # noise realisations other than the acceptance data's seed 0
+
+
+def test_spread_over_seeds_is_the_cramer_rao_bound(axis):
+    """The bound is no artefact: F-CLOE's spread over seeds is at least about the bound."""
+    estimates = []
+    for seed in SEEDS:
+        rec = record(axis, seed=seed)
+        res = identify_axis(rec.u, rec.y, ts=TS, reference=rec.r, methods=("fcloe",),
+                            delays=(3,))
+        estimates.append(model_coefficients(res.model))
+    errors = (np.array(estimates) - true_coefficients(axis)) / error_scale(axis)
+    spread = errors.std(axis=0, ddof=1)
+    bound = cramer_rao_std(axis, record(axis, seed=SEEDS[0])) / error_scale(axis)
+    print(f"{axis.name}: spread over {len(SEEDS)} seeds (a1 a2 b0 b1 b2) = "
+          f"{np.round(100 * spread, 2)} %, sigma_CRB = {np.round(100 * bound, 2)} %")
+    # 12 samples estimate a standard deviation to about +-20 % (one sigma), hence 0.6.
+    assert np.all(spread >= 0.6 * bound)
+    assert np.all(spread <= 3.0 * bound)  # and the methods are not far from efficient
+    assert not np.any(np.all(np.abs(errors) <= 0.01, axis=1))  # no seed meets 1 % everywhere
