@@ -40,6 +40,7 @@ __all__ = [
     "DEFAULT_LEAD",
     "DEFAULT_TORQUE_LIMIT",
     "RATED_TORQUE",
+    "REFINED",
     "TABLE_A2",
     "ContinuousPrototype",
     "FitError",
@@ -247,6 +248,15 @@ def fit_error(
         magnitude_percent=100.0 * float(np.max(np.abs(np.abs(ratio) - 1.0))),
         phase_degrees=float(np.max(np.abs(np.angle(ratio, deg=True)))),
     )
+
+
+REFINED = ("velocity_kp", "setpoint_weight", "torque_lag", "delay")
+"""The fields the least-squares refinement sets (the rest come from the prototype or are fixed).
+
+Its optimum is flat to about 1e-8 (relative) along some of them, so where it stops there
+depends on floating-point rounding (two CPUs gave refits 2.5e-8 apart in the torque lag); what
+the fit determines is the sampled frequency response, to within 3.5e-9 on both.
+"""
 
 
 def _params_from_vector(

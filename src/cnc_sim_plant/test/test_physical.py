@@ -28,6 +28,7 @@ from cnc_sim_plant.physical import (
     params_to_ros_parameters,
 )
 from cnc_sim_plant.physical_fit import (
+    REFINED,
     TABLE_A2,
     analytic_prototype,
     default_axis_params,
@@ -203,13 +204,6 @@ def test_step_response_matches_table_in_micrometres(
 # -- the config file and the ROS parameters ------------------------------------------------------
 
 
-# The least-squares fit stops where its optimum is flat to about 1e-8 (relative) along the
-# drive's PI gain and torque lag, and where exactly depends on floating-point rounding: another
-# CPU gave a refit 1.5e-8 away from the stored values. A stale file (a changed fit or friction
-# default) is off by orders of magnitude more.
-FIT_REPRODUCIBILITY = 1e-6
-
-
 def load_config() -> dict[str, object]:
     with CONFIG.open() as stream:
         data = yaml.safe_load(stream)
@@ -227,9 +221,12 @@ def test_config_holds_the_default_fit(axis: str) -> None:
         got, want = getattr(from_file, field.name), getattr(expected, field.name)
         if field.name == "friction":
             assert dataclasses.astuple(got) == pytest.approx(dataclasses.astuple(want), rel=1e-12)
-        else:
-            # FIT_REPRODUCIBILITY: the optimum is flat to ~1e-8 along some parameters.
-            assert got == pytest.approx(want, rel=FIT_REPRODUCIBILITY), field.name
+        elif field.name not in REFINED:
+            assert got == pytest.approx(want, rel=1e-8), field.name
+    # The refined fields are pinned by what the fit determines, the sampled response (REFINED).
+    f = np.linspace(0.5, 100.0, 400)
+    ratio = frequency_response(from_file, TS, f) / frequency_response(expected, TS, f)
+    assert np.abs(ratio - 1.0).max() < 1e-8
     report = fit_error(from_file, TABLE_A2[axis])
     assert report.magnitude_percent < MAG_TOL
     assert report.phase_degrees < PHASE_TOL

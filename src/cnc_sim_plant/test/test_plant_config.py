@@ -14,7 +14,7 @@ from cnc_sim_plant.config import (
     plant_specs,
 )
 from cnc_sim_plant.physical import PhysicalAxis, params_to_ros_parameters
-from cnc_sim_plant.physical_fit import default_axis_params
+from cnc_sim_plant.physical_fit import REFINED, default_axis_params
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 
@@ -30,8 +30,8 @@ def test_physical_defaults_are_the_fit_and_the_config_file(axis: str) -> None:
     stored = {f"physical.{axis}.{k}": v for k, v in PHYSICAL_DEFAULTS[axis].items()}
     assert set(fresh) == set(stored)
     for name, value in fresh.items():
-        # A refit differs from the stored fit by ~1e-8 across CPUs (see test_physical.py).
-        assert stored[name] == pytest.approx(value, rel=1e-6), name
+        if name.rsplit(".", 1)[1] not in REFINED:  # those: test_config_holds_the_default_fit
+            assert stored[name] == pytest.approx(value, rel=1e-9), name
     config = yaml.safe_load((CONFIG / "physical_axes.yaml").read_text())
     for name, value in stored.items():
         assert config["plant"]["ros__parameters"][name] == pytest.approx(value, rel=1e-12), name
