@@ -97,8 +97,7 @@ def finish(process: subprocess.Popen[str], timeout: float) -> str:
     try:
         output, _ = process.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        output, _ = process.communicate()
+        output = stop_job(process)
         pytest.fail(f"{process.args} did not finish within {timeout} s:\n{output}")
     return output
 

@@ -45,10 +45,8 @@ def _identify(args: argparse.Namespace) -> int:
 def _param(args: argparse.Namespace) -> int:
     from cnc_tools import param_tool  # noqa: PLC0415
 
-    words = [args.verb, args.node, *args.rest]
-    if args.timeout is None:
-        return param_tool.main(words)
-    return param_tool.main(words, timeout=args.timeout)
+    timeout = param_tool.CLI_TIMEOUT_S if args.timeout is None else args.timeout
+    return param_tool.main([args.verb, args.node, *args.rest], timeout=timeout)
 
 
 def _bench(args: argparse.Namespace) -> int:

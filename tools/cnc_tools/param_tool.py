@@ -149,11 +149,10 @@ def main(argv: Sequence[str], *, timeout: float = CLI_TIMEOUT_S) -> int:
     if not math.isfinite(timeout) or timeout <= 0.0:
         print(f"error: --timeout={timeout} s must be positive and finite", file=sys.stderr)
         return 2
-    words = list(argv)
-    if len(words) < 2 or words[0] not in ("list", "get", "set"):
+    if len(argv) < 2 or argv[0] not in ("list", "get", "set"):
         print(__doc__, file=sys.stderr)
         return 2
-    verb, target, rest = words[0], words[1], list(words[2:])
+    verb, target, rest = argv[0], argv[1], list(argv[2:])
     rclpy.init(args=[])
     node = rclpy.create_node("cnc_param_tool")
     try:
