@@ -2,9 +2,9 @@
 # venv's message packages and the tools). DDS discovery stays on this machine.
 _cnc_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$_cnc_root/.venv/bin/activate"
-_py="$(python -c 'import sys; print(f"python{sys.version_info.major}.{sys.version_info.minor}")')"
 for _pkg in cnc_sim_plant cnc_axis_control cnc_interpolator cnc_identification; do
-  PYTHONPATH="$_cnc_root/install/$_pkg/lib/$_py/site-packages${PYTHONPATH:+:$PYTHONPATH}"
+  # colcon --symlink-install: build/<pkg> links to the sources (what its develop hook adds).
+  PYTHONPATH="$_cnc_root/build/$_pkg${PYTHONPATH:+:$PYTHONPATH}"
   AMENT_PREFIX_PATH="$_cnc_root/install/$_pkg${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 done
 export PYTHONPATH="$_cnc_root/tools:$PYTHONPATH"
@@ -12,4 +12,4 @@ export AMENT_PREFIX_PATH="$AMENT_PREFIX_PATH:$VIRTUAL_ENV"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # Fast DDS: UDP on loopback only, no shared memory (config/dds/fastdds_localhost_udp.xml).
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_cnc_root/config/dds/fastdds_localhost_udp.xml}"
-unset _cnc_root _py _pkg
+unset _cnc_root _pkg

@@ -20,6 +20,6 @@ fi
 echo "setup: colcon build"
 export AMENT_PREFIX_PATH="$root/.venv"
 mkdir -p log
-.venv/bin/colcon --log-base log build --base-paths src --build-base build --install-base install \
+.venv/bin/colcon --log-base log build --symlink-install --base-paths src --build-base build --install-base install \
   > log/colcon-build.txt 2>&1 || { cat log/colcon-build.txt; exit 1; }
 echo "setup: done"
