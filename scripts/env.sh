@@ -2,7 +2,7 @@
 # venv's message packages and the tools). DDS discovery stays on this machine.
 _cnc_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$_cnc_root/.venv/bin/activate"
-for _pkg in cnc_sim_plant cnc_axis_control cnc_interpolator cnc_identification; do
+for _pkg in cnc_common cnc_sim_plant cnc_axis_control cnc_interpolator cnc_identification; do
   # colcon --symlink-install: build/<pkg> links to the sources (what its develop hook adds).
   PYTHONPATH="$_cnc_root/build/$_pkg${PYTHONPATH:+:$PYTHONPATH}"
   AMENT_PREFIX_PATH="$_cnc_root/install/$_pkg${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"

@@ -13,7 +13,7 @@ source scripts/env.sh
 echo "== ruff"
 ruff check .
 echo "== mypy"
-mypy src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
+mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
   src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification tools/cnc_tools
 echo "== pytest (in a loopback-only network namespace)"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

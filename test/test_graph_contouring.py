@@ -16,11 +16,11 @@ from graph_helpers import run_job
 from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.laws.p import ProportionalLaw
 from cnc_axis_control.model import AxisModel
-from cnc_interpolator.path import program_from_dict
+from cnc_common.table_a2 import TABLE_A2
+from cnc_interpolator.program_format import program_from_dict
 from cnc_interpolator.trajectory import sample_program
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_sim_plant.table_a2 import TABLE_A2
 
 V = 3000.0 / 60.0  # mm/s
 THETA = math.radians(45.0)

@@ -28,9 +28,9 @@ from std_msgs.msg import String
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import LAWS
+from cnc_common.ros_interface import LATCHED_QOS
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY
 from cnc_identification import DiscreteModel
-from cnc_sim_plant.ros_interface import LATCHED_QOS
-from cnc_sim_plant.table_a2 import TABLE_A2, TABLE_A2_DELAY
 
 NOISE = 0.0002  # mm = 0.2 um (the plant's quantization stays at 1 um)
 LAW = "zpetc" if "zpetc" in LAWS else "tseec"

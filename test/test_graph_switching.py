@@ -28,12 +28,12 @@ from cnc_axis_control.laws.feedforward import closed_loop_magnitude
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law, law_names
 from cnc_axis_control.settings import node_specs
-from cnc_interpolator.path import program_to_dict
+from cnc_common.table_a2 import TABLE_A2
+from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_sim_plant.table_a2 import TABLE_A2
 from cnc_tools.param_tool import set_parameters
 
 PROGRAM = circle_program(10.0, 1000.0)

@@ -13,7 +13,7 @@ import pytest
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.procedures import match_gains
-from cnc_sim_plant.table_a2 import TABLE_A2
+from cnc_common.table_a2 import TABLE_A2
 from cnc_tools.experiment import GraphExperiment
 
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}

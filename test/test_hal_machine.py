@@ -38,8 +38,8 @@ from scipy.signal import lfilter
 
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
+from cnc_common.table_a2 import TABLE_A2
 from cnc_sim_plant.hal_backend import hal_unavailable_reason
-from cnc_sim_plant.table_a2 import TABLE_A2
 from cnc_tools.hal_session import clear_hal, hal_missing_reason, hal_session
 
 ROOT = Path(__file__).resolve().parents[1]

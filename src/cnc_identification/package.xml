@@ -7,16 +7,14 @@
   <maintainer email="cnc-contouring@example.invalid">CNC contouring team</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>cnc_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>cnc_sim_plant</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

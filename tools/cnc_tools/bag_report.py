@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 
 from cnc_interpolator.circular import circle_figures
 from cnc_interpolator.errors import PathError
-from cnc_interpolator.path import Arc, Program
+from cnc_interpolator.geometry import Arc, Program
 from cnc_interpolator.program_io import parse_run
 from cnc_interpolator.results import RunResult, evaluate_run
 from cnc_interpolator.trajectory import sample_program

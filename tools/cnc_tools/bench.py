@@ -21,11 +21,11 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.p import ProportionalLaw
 from cnc_axis_control.model import AxisModel
-from cnc_interpolator.path import program_from_dict
+from cnc_common.table_a2 import TABLE_A2
+from cnc_interpolator.program_format import program_from_dict
 from cnc_interpolator.trajectory import sample_program
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_sim_plant.table_a2 import TABLE_A2
 from cnc_tools.job import run_scenario
 from cnc_tools.pingpong import measure_round_trips
 from cnc_tools.scenario import scenario_from_dict

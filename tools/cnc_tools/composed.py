@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     if len(argv) != 1:
         print("usage: python -m cnc_tools.composed GRAPH.json", file=sys.stderr)
         return 2
-    from cnc_sim_plant.ros_interface import run_nodes  # noqa: PLC0415 (needs the node env)
+    from cnc_common.ros_interface import run_nodes  # noqa: PLC0415 (needs the node env)
 
     entries = json.loads(Path(argv[0]).read_text())
     return run_nodes([_factory(e) for e in entries], args=[])

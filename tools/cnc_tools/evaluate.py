@@ -43,9 +43,10 @@ from cnc_axis_control.procedures import (
 )
 from cnc_axis_control.registry import build_law, law_names
 from cnc_axis_control.settings import node_specs
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_interpolator.circular import circle_figures
 from cnc_interpolator.contour import contour_error
-from cnc_interpolator.path import Arc, Program
+from cnc_interpolator.geometry import Arc, Program
 from cnc_interpolator.standard_parts import circle_program, line_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_sim_plant.config import PHYSICAL_DEFAULTS
@@ -53,7 +54,6 @@ from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.machine import Machine, MeasurementChain
 from cnc_sim_plant.physical import axis_from_ros_parameters
-from cnc_sim_plant.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 
 __all__ = ["CONDITIONS", "TESTS", "Case", "CaseResult", "evaluate"]
 

@@ -20,7 +20,7 @@ from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 from sensor_msgs.msg import JointState
 
-from cnc_sim_plant.ros_interface import make_executor
+from cnc_common.ros_interface import make_executor
 
 __all__ = ["PingNode", "PongNode", "measure_round_trips"]
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cnc_interpolator.path import program_to_dict
+from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.program_io import parse_run
 from cnc_tools.bag_read import BagError, read_reference
 from cnc_tools.job import run_scenario

@@ -41,7 +41,7 @@ from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import law_names
 from cnc_axis_control.settings import node_specs
-from cnc_interpolator.path import program_from_dict, program_to_dict, validate_program
+from cnc_interpolator.program_format import program_from_dict, program_to_dict, validate_program
 from cnc_interpolator.program_io import load_program
 from cnc_sim_plant.config import axis_specs, backend_specs, plant_specs
 from cnc_tools.launcher import EXECUTIONS, Graph, NodeLaunch

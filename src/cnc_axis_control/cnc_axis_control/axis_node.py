@@ -26,9 +26,9 @@ from cnc_axis_control.laws.base import AxisController, AxisSample, Handover
 from cnc_axis_control.reference_buffer import ReferenceBuffer
 from cnc_axis_control.registry import build_law
 from cnc_axis_control.settings import context_from_values, node_specs
-from cnc_sim_plant.cdr import decode_joint_state, encode_joint_state
-from cnc_sim_plant.errors import ConfigError
-from cnc_sim_plant.interface import (
+from cnc_common.cdr import decode_joint_state, encode_joint_state
+from cnc_common.errors import ConfigError
+from cnc_common.interface import (
     JOINT_STATES_TOPIC,
     PROGRAM_TOPIC,
     REFERENCE_TOPIC,
@@ -36,8 +36,8 @@ from cnc_sim_plant.interface import (
     check_in_range,
     command_topic,
 )
-from cnc_sim_plant.ros_codecs import decode_reference
-from cnc_sim_plant.ros_interface import (
+from cnc_common.ros_codecs import decode_reference
+from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
     NEWEST_QOS,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cnc_axis_control.laws.base import AxisController, AxisSample, Handover
-from cnc_sim_plant.machine import Machine
+from cnc_common.machine import SampledMachine
 
 __all__ = ["ClosedLoopRun", "Switch", "simulate"]
 
@@ -40,7 +40,7 @@ class ClosedLoopRun:
 
 def simulate(
     laws: Mapping[str, AxisController],
-    machine: Machine,
+    machine: SampledMachine,
     reference: np.ndarray,
     *,
     preview: int = 20,

@@ -41,7 +41,7 @@ from cnc_axis_control.laws.feedforward import COEFFICIENT, coefficient_from_radi
 from cnc_axis_control.laws.p import KP
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law
-from cnc_sim_plant.machine import Machine
+from cnc_common.machine import SampledMachine
 
 __all__ = [
     "Breakaway",
@@ -111,7 +111,7 @@ class SimulatedExperiment:
     Every run builds a fresh machine (at rest) and fresh laws from the registry.
     """
 
-    def __init__(self, machine: Callable[[], Machine], contexts: Mapping[str, LawContext]
+    def __init__(self, machine: Callable[[], SampledMachine], contexts: Mapping[str, LawContext]
                  ) -> None:
         """Create the experiment.
 

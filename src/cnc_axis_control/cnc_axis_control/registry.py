@@ -8,7 +8,7 @@ from __future__ import annotations
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws import feedforward, ismc, p, stiction, tseec, zpetc
 from cnc_axis_control.laws.base import AxisController, LawContext, LawSpec
-from cnc_sim_plant.interface import ParamSpec, merge_specs
+from cnc_common.interface import ParamSpec, merge_specs
 
 __all__ = ["LAWS", "build_law", "law_names", "law_params", "switch_problem"]
 

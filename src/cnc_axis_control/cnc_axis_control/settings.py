@@ -8,8 +8,8 @@ from cnc_axis_control.errors import ControllerError, ModelError
 from cnc_axis_control.laws.base import LawContext
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import law_names, law_params
-from cnc_sim_plant.interface import ParamSpec, merge_specs
-from cnc_sim_plant.table_a2 import TABLE_A2_TS
+from cnc_common.interface import ParamSpec, merge_specs
+from cnc_common.table_a2 import TABLE_A2_TS
 
 __all__ = ["context_from_values", "node_specs"]
 

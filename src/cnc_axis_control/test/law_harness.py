@@ -17,14 +17,14 @@ from cnc_axis_control.laws.base import AxisController, LawContext
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law
 from cnc_axis_control.settings import node_specs
-from cnc_interpolator.path import Program
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
+from cnc_interpolator.geometry import Program
 from cnc_interpolator.trajectory import SampledTrajectory, sample_program, steady_state_mask
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.machine import Machine, MeasurementChain
 from cnc_sim_plant.physical import PhysicalAxis
 from cnc_sim_plant.physical_fit import default_axis_params
-from cnc_sim_plant.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 
 TS = TABLE_A2_TS
 PREVIEW = 20  # samples: the axis node's default preview

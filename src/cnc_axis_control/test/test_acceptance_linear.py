@@ -11,7 +11,7 @@ import pytest
 from law_harness import laws, linear_machine, radial_um, run, steady
 
 from cnc_interpolator.contour import contour_error
-from cnc_interpolator.path import Program
+from cnc_interpolator.geometry import Program
 from cnc_interpolator.standard_parts import circle_program, line_program
 
 TARGET_UM = 0.05

@@ -14,12 +14,12 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.p import ProportionalLaw
 from cnc_axis_control.model import AxisModel
+from cnc_common.table_a2 import TABLE_A2
 from cnc_interpolator.contour import contour_error
 from cnc_interpolator.standard_parts import line_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_sim_plant.table_a2 import TABLE_A2
 
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 LINEAR = MeasurementChain(saturation=math.inf, quantization=0.0)

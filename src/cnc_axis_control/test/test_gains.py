@@ -8,7 +8,7 @@ import pytest
 from cnc_axis_control.errors import ControllerError, ModelError
 from cnc_axis_control.gains import check_kp, kp_stability_limit, matched_gains
 from cnc_axis_control.model import AxisModel
-from cnc_sim_plant.table_a2 import TABLE_A2
+from cnc_common.table_a2 import TABLE_A2
 
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 

@@ -7,7 +7,7 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.reference_buffer import ReferenceBuffer
 from cnc_axis_control.registry import LAWS, build_law, law_params, switch_problem
 from cnc_axis_control.settings import context_from_values, node_specs
-from cnc_sim_plant.table_a2 import TABLE_A2
+from cnc_common.table_a2 import TABLE_A2
 
 
 def _values(**overrides: object) -> dict[str, object]:

@@ -97,7 +97,8 @@ from .errors import (
     PredictorDivergedError,
     UnstableEstimateError,
 )
-from .paa import AdaptationGain, GainSchedule, update_gain
+from . import cloe_kernel
+from .paa import AdaptationGain, GainProfile, GainSchedule, update_gain
 from .polynomials import FloatArray, closed_loop_polynomial, max_root_magnitude
 from .preprocess import IdentificationData
 
@@ -316,7 +317,7 @@ def _registers(data: IdentificationData, layout: _Layout, filt: _Filter) -> _Reg
         ufh=(uh + [uh[-1]] * lf)[: max(u_end, lf)])
 
 
-def _run_pass(
+def _run_pass_python(
     data: IdentificationData,
     *,
     layout: _Layout,
@@ -326,8 +327,10 @@ def _run_pass(
     filt: _Filter,
     limit: float,
 ) -> _PassOutput:
-    """One sweep of the closed-loop predictor + PAA over the data (the hot loop).
+    """One sweep of the closed-loop predictor + PAA over the data, in pure Python.
 
+    This is the reference implementation (the loop before :mod:`.cloe_kernel` compiled
+    it); :attr:`Kernel.PYTHON` selects it, for the benchmark and the agreement tests.
     Signals are Python floats in short lists (``insert(0, x)``/``pop()`` shift registers,
     see :class:`_Registers`); only the n x n gain algebra uses numpy.
     """
@@ -384,6 +387,88 @@ def _run_pass(
             ufh.insert(0, (sum(map(mul, num, uh)) - sum(map(mul, p_tail, ufh))) / p0)
             ufh.pop()
     return _PassOutput(theta=th, gain_matrix=fm, prediction=prediction)
+
+
+_PROFILE_CODES = {
+    GainProfile.DECREASING: cloe_kernel.PROFILE_DECREASING,
+    GainProfile.CONSTANT_FORGETTING: cloe_kernel.PROFILE_FORGETTING,
+    GainProfile.VARIABLE_FORGETTING: cloe_kernel.PROFILE_VARIABLE_FORGETTING,
+    GainProfile.CONSTANT_TRACE: cloe_kernel.PROFILE_CONSTANT_TRACE,
+}
+
+
+def _schedule_tuple(gain: AdaptationGain, n_parameters: int) -> tuple[int, float, float, float]:
+    """(profile code, lambda0, lambda1(0), trace target) as :class:`GainSchedule` starts."""
+    lam1 = (gain.initial_forgetting if gain.profile is GainProfile.VARIABLE_FORGETTING
+            else gain.forgetting)
+    return (_PROFILE_CODES[gain.profile], float(gain.forgetting), float(lam1),
+            float(gain.trace_per_parameter * n_parameters))
+
+
+def _floats(values: Sequence[float] | FloatArray | None) -> FloatArray:
+    """A contiguous float64 copy (empty for None)."""
+    if values is None:
+        return np.zeros(0, dtype=np.float64)
+    return np.array(values, dtype=np.float64).reshape(-1)
+
+
+def _run_pass_compiled(
+    data: IdentificationData,
+    *,
+    layout: _Layout,
+    theta: list[float],
+    gain_matrix: FloatArray,
+    gain: AdaptationGain,
+    filt: _Filter,
+    limit: float,
+) -> _PassOutput:
+    """One sweep through :func:`.cloe_kernel.run_pass` (same result as the Python loop)."""
+    regs = _registers(data, layout, filt)
+    th = _floats(theta)
+    fm = np.array(gain_matrix, dtype=np.float64, order="C")
+    prediction = np.array(data.z, dtype=np.float64)
+    m_tail = (np.zeros((0, 0)) if filt.m_tail is None
+              else np.ascontiguousarray(filt.m_tail, dtype=np.float64))
+    status, value = cloe_kernel.run_pass(
+        _floats(data.z), _floats(data.v), _floats(data.controller.r),
+        _floats(data.controller.s[1:]), float(data.controller.s[0]),
+        (regs.k_first, layout.n_a, layout.delay, layout.n_h),
+        (_floats(regs.ny), _floats(regs.uh), _floats(regs.eh), _floats(regs.nyf),
+         _floats(regs.ufh)),
+        (filt.mode, _floats(filt.num), _floats(filt.p_tail), float(filt.p0),
+         _floats(filt.pc_tail), m_tail),
+        _schedule_tuple(gain, layout.n), th, fm, prediction, float(limit))
+    if status != cloe_kernel.OK:
+        raise PredictorDivergedError("closed-loop predictor output |z_hat|", value,
+                                     limit, hint=f"at sample {status}")
+    return _PassOutput(theta=th.tolist(), gain_matrix=fm, prediction=prediction.tolist())
+
+
+class Kernel(StrEnum):
+    """Implementation of the per-sample loop (both give the same numbers)."""
+
+    COMPILED = "compiled"
+    PYTHON = "python"
+
+
+def _run_pass(
+    data: IdentificationData,
+    *,
+    kernel: Kernel,
+    layout: _Layout,
+    theta: list[float],
+    gain_matrix: FloatArray,
+    gain: AdaptationGain,
+    filt: _Filter,
+    limit: float,
+) -> _PassOutput:
+    """One pass with the chosen :class:`Kernel`."""
+    if kernel is Kernel.COMPILED:
+        return _run_pass_compiled(data, layout=layout, theta=theta, gain_matrix=gain_matrix,
+                                  gain=gain, filt=filt, limit=limit)
+    return _run_pass_python(data, layout=layout, theta=theta, gain_matrix=gain_matrix,
+                            schedule=GainSchedule(gain, n_parameters=layout.n), filt=filt,
+                            limit=limit)
 
 
 def default_noise_order(orders: tuple[int, int], delay: int, data: IdentificationData) -> int:
@@ -468,6 +553,7 @@ def estimate(
     noise_order: int | None = None,
     require_stable: bool = True,
     min_samples_per_parameter: int = MIN_SAMPLES_PER_PARAMETER,
+    kernel: Kernel | str = "compiled",
 ) -> Estimate:
     r"""Run one closed-loop output-error method over the data (see the module docstring).
 
@@ -487,6 +573,8 @@ def estimate(
             :math:`\hat P = \hat A_1 S + q^{-d}\hat B_1 R` (:func:`default_noise_order`).
         require_stable: Raise when the final :math:`A_1` is unstable.
         min_samples_per_parameter: Data-length requirement per parameter.
+        kernel: Per-sample loop: "compiled" (:mod:`.cloe_kernel`) or "python" (the
+            reference loop; same numbers, 10-20 times slower).
 
     Returns:
         The estimate with its pass history.
@@ -508,6 +596,7 @@ def estimate(
     if not reset_factor > 0.0:
         raise ConfigurationError("gain reset factor kappa", reset_factor, "> 0")
     policy = GainReset(reset)
+    engine = Kernel(kernel)
     settings = AdaptationGain() if gain is None else gain
     theta = _initial_theta(initial, layout)
     limit = DIVERGENCE_FACTOR * max(float(np.max(np.abs(data.z))), 1e-300)
@@ -518,8 +607,8 @@ def estimate(
         if index:
             gain_matrix = _reset_gain(gain_matrix, reset=policy, factor=reset_factor,
                                       initial=settings.initial_gain)
-        out = _run_pass(data, layout=layout, theta=theta, gain_matrix=gain_matrix,
-                        schedule=GainSchedule(settings, n_parameters=layout.n),
+        out = _run_pass(data, kernel=engine, layout=layout, theta=theta,
+                        gain_matrix=gain_matrix, gain=settings,
                         filt=_pass_filter(meth, theta, layout, data), limit=limit)
         change = _relative_change(out.theta[: layout.n_plant], theta[: layout.n_plant])
         theta, gain_matrix = out.theta, out.gain_matrix

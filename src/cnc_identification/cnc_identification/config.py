@@ -13,9 +13,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from cnc_sim_plant.errors import ConfigError
-from cnc_sim_plant.interface import ParamSpec
-from cnc_sim_plant.table_a2 import TABLE_A2_TS
+from cnc_common.errors import ConfigError
+from cnc_common.interface import ParamSpec
+from cnc_common.table_a2 import TABLE_A2_TS
 
 from .cloe import Method
 from .experiment import SafetyLimits

@@ -59,24 +59,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from cnc_identification.config import SPECS, EstimationSettings, settings_from_values
-from cnc_identification.errors import IdentificationError
-from cnc_identification.experiment import SafetyViolation
-from cnc_identification.identify import identify_axis
-from cnc_identification.model import RSTController
-from cnc_identification.plan import AxisRecord, ExperimentPlan, Reference
-from cnc_identification.report import axis_params, model_message, summarize
-from cnc_sim_plant.cdr import decode_joint_state
-from cnc_sim_plant.errors import ConfigError
-from cnc_sim_plant.interface import (
+from cnc_common.cdr import decode_joint_state
+from cnc_common.errors import ConfigError
+from cnc_common.interface import (
     JOINT_STATES_TOPIC,
     PROGRAM_TOPIC,
     REFERENCE_TOPIC,
     SampleGrid,
     command_topic,
 )
-from cnc_sim_plant.ros_codecs import ReferenceChunk, encode_reference
-from cnc_sim_plant.ros_interface import (
+from cnc_common.ros_codecs import ReferenceChunk, encode_reference
+from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
     REFERENCE_QOS,
@@ -85,6 +78,13 @@ from cnc_sim_plant.ros_interface import (
     parameter_values,
     run_nodes,
 )
+from cnc_identification.config import SPECS, EstimationSettings, settings_from_values
+from cnc_identification.errors import IdentificationError
+from cnc_identification.experiment import SafetyViolation
+from cnc_identification.identify import identify_axis
+from cnc_identification.model import RSTController
+from cnc_identification.plan import AxisRecord, ExperimentPlan, Reference
+from cnc_identification.report import axis_params, model_message, summarize
 
 __all__ = ["MODEL_TOPIC", "SPECS", "IdentificationNode", "main", "model_topic"]
 

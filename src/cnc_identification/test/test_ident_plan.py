@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cnc_common.errors import ConfigError
 from cnc_identification import ConfigurationError, SafetyLimits, prbs
 from cnc_identification.config import defaults, settings_from_values
 from cnc_identification.experiment import AbortReason
 from cnc_identification.plan import AxisRecord, ExperimentPlan, ExperimentSettings, Reference
-from cnc_sim_plant.errors import ConfigError
 
 SMALL = ExperimentSettings(length=100, settle=10, return_samples=20, tail=30)
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cnc_interpolator.path import Arc
+from cnc_interpolator.geometry import Arc
 
 __all__ = ["CircleFigures", "circle_figures"]
 

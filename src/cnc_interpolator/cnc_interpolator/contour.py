@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from ._validation import FloatArray, as_points
 from .errors import ParameterError
-from .path import Segment
+from .geometry import Segment
 
 __all__ = ["contour_error", "signed_axis_errors"]
 

@@ -16,21 +16,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from cnc_interpolator.errors import PathError
-from cnc_interpolator.program_io import describe_run, load_program, load_reference
-from cnc_interpolator.standard_parts import standard_test_part
-from cnc_interpolator.trajectory import sample_program
-from cnc_sim_plant.cdr import decode_stamp
-from cnc_sim_plant.errors import ConfigError
-from cnc_sim_plant.interface import (
+from cnc_common.cdr import decode_stamp
+from cnc_common.errors import ConfigError
+from cnc_common.interface import (
     JOINT_STATES_TOPIC,
     PROGRAM_TOPIC,
     REFERENCE_TOPIC,
     ParamSpec,
     SampleGrid,
 )
-from cnc_sim_plant.ros_codecs import ReferenceChunk, encode_reference
-from cnc_sim_plant.ros_interface import (
+from cnc_common.ros_codecs import ReferenceChunk, encode_reference
+from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
     REFERENCE_QOS,
@@ -38,7 +34,11 @@ from cnc_sim_plant.ros_interface import (
     GraphNode,
     run_nodes,
 )
-from cnc_sim_plant.table_a2 import TABLE_A2_TS
+from cnc_common.table_a2 import TABLE_A2_TS
+from cnc_interpolator.errors import PathError
+from cnc_interpolator.program_io import describe_run, load_program, load_reference
+from cnc_interpolator.standard_parts import standard_test_part
+from cnc_interpolator.trajectory import sample_program
 
 __all__ = ["SPECS", "InterpolatorNode", "main"]
 

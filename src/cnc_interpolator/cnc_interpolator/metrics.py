@@ -19,7 +19,7 @@ import numpy.typing as npt
 from ._validation import FloatArray, as_points
 from .contour import contour_error, signed_axis_errors
 from .errors import ParameterError
-from .path import Program
+from .geometry import Program
 from .trajectory import SampledTrajectory, steady_state_mask
 
 __all__ = ["HOLD_INDEX", "SegmentStats", "stats_to_dict", "summarize"]

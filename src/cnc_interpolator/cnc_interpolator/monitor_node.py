@@ -22,26 +22,26 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from cnc_interpolator.contour import contour_error
-from cnc_interpolator.errors import PathError
-from cnc_interpolator.path import Program
-from cnc_interpolator.program_io import parse_run
-from cnc_interpolator.results import MM_TO_UM, evaluate_run, save_trace
-from cnc_sim_plant.cdr import decode_joint_state
-from cnc_sim_plant.interface import (
+from cnc_common.cdr import decode_joint_state
+from cnc_common.interface import (
     JOINT_STATES_TOPIC,
     PROGRAM_TOPIC,
     ParamSpec,
     SampleGrid,
     command_topic,
 )
-from cnc_sim_plant.ros_codecs import time_msg
-from cnc_sim_plant.ros_interface import (
+from cnc_common.ros_codecs import time_msg
+from cnc_common.ros_interface import (
     LATCHED_QOS,
     STREAM_QOS,
     GraphNode,
     run_nodes,
 )
+from cnc_interpolator.contour import contour_error
+from cnc_interpolator.errors import PathError
+from cnc_interpolator.geometry import Program
+from cnc_interpolator.program_io import parse_run
+from cnc_interpolator.results import MM_TO_UM, evaluate_run, save_trace
 
 __all__ = ["SPECS", "MonitorNode", "main"]
 

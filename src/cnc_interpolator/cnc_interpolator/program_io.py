@@ -1,7 +1,7 @@
 """Reading programs from files and describing a running program as JSON, free of ROS.
 
 A program file is YAML or JSON holding the dictionary read by
-:func:`cnc_interpolator.path.program_from_dict` (see that module for the format).
+:func:`cnc_interpolator.program_format.program_from_dict` (see that module for the format).
 
 The ``/cnc/program`` message carries ``{"program": <dict>, "ts": <s>, "axes": [...],
 "n_samples": N}``: N is the number of samples the run lasts (the program plus its final hold),
@@ -19,7 +19,12 @@ import numpy as np
 import yaml
 
 from cnc_interpolator.errors import PathError
-from cnc_interpolator.path import Program, program_from_dict, program_to_dict, validate_program
+from cnc_interpolator.geometry import Program
+from cnc_interpolator.program_format import (
+    program_from_dict,
+    program_to_dict,
+    validate_program,
+)
 
 __all__ = ["describe_run", "load_program", "load_reference", "parse_run"]
 

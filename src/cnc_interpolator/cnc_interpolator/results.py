@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from cnc_interpolator.contour import contour_error
+from cnc_interpolator.geometry import Program
 from cnc_interpolator.metrics import SegmentStats, stats_to_dict, summarize
-from cnc_interpolator.path import Program, program_to_dict
+from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.trajectory import sample_program
 
 __all__ = ["RunResult", "evaluate_run", "save_trace"]

@@ -26,8 +26,9 @@ import numpy.typing as npt
 
 from ._validation import FloatArray, check_non_negative, check_positive
 from .errors import ParameterError, format_number
-from .path import Arc, Program, Segment, validate_program
+from .geometry import Arc, Program, Segment
 from .profile import TrapezoidProfile
+from .program_format import validate_program
 
 __all__ = [
     "MAX_SAMPLES",

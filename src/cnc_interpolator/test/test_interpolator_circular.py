@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cnc_interpolator.circular import circle_figures
-from cnc_interpolator.path import Arc
+from cnc_interpolator.geometry import Arc
 
 CENTRE = (10.0, 0.0)
 RADIUS = 10.0

@@ -9,7 +9,8 @@ from scipy.spatial import cKDTree
 
 from cnc_interpolator.contour import contour_error, signed_axis_errors
 from cnc_interpolator.errors import ParameterError
-from cnc_interpolator.path import Arc, Line, circle, line_at_angle
+from cnc_interpolator.geometry import Arc, Line
+from cnc_interpolator.standard_parts import circle, line_at_angle
 
 SQRT1_2 = math.sqrt(0.5)
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from cnc_interpolator.errors import ParameterError
+from cnc_interpolator.geometry import Line, Program
 from cnc_interpolator.metrics import SegmentStats, stats_to_dict, summarize
-from cnc_interpolator.path import Line, Program, circle, line_at_angle
+from cnc_interpolator.standard_parts import circle, line_at_angle
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 
 

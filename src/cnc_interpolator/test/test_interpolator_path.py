@@ -1,4 +1,4 @@
-"""Geometry, validation and dictionary format of cnc_interpolator.path."""
+"""Geometry (cnc_interpolator.geometry), validation and dictionary format (program_format)."""
 
 import json
 import math
@@ -8,16 +8,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from cnc_interpolator.errors import GeometryError, ParameterError, PathError, ProgramFormatError
-from cnc_interpolator.path import (
-    Arc,
-    Line,
-    Program,
-    circle,
-    line_at_angle,
+from cnc_interpolator.geometry import Arc, Line, Program
+from cnc_interpolator.program_format import (
     program_from_dict,
     program_to_dict,
     validate_program,
 )
+from cnc_interpolator.standard_parts import circle, line_at_angle
 
 SQRT1_2 = math.sqrt(0.5)
 

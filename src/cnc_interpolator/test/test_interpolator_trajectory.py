@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from cnc_interpolator.errors import ParameterError, PathError
-from cnc_interpolator.path import Arc, Line, Program, circle, line_at_angle
+from cnc_interpolator.geometry import Arc, Line, Program
+from cnc_interpolator.standard_parts import circle, line_at_angle
 from cnc_interpolator.trajectory import (
     NORMAL_ACCEL_FRACTION,
     SampledTrajectory,

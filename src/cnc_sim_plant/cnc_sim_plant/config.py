@@ -15,18 +15,18 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Final
 
+from cnc_common.errors import ConfigError
+from cnc_common.interface import ParamSpec
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.dynamics import AxisDynamics
-from cnc_sim_plant.errors import ConfigError
 from cnc_sim_plant.hal_backend import HalMachine, HalSettings, load_hal_file, open_component
-from cnc_sim_plant.interface import ParamSpec
 from cnc_sim_plant.machine import Machine, MachineBackend, MeasurementChain
 from cnc_sim_plant.physical import (
     MAX_INTERNAL_STEP,
     ROS_PARAMETER_UNITS,
     axis_from_ros_parameters,
 )
-from cnc_sim_plant.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 
 __all__ = [
     "BACKENDS",

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "PhysicalParameterError", "PlantError"]
+from cnc_common.errors import CncError
+
+__all__ = ["PhysicalParameterError", "PlantError"]
 
 
-class PlantError(ValueError):
-    """A plant model or its configuration is invalid."""
+class PlantError(CncError):
+    """A plant model, its state or its drive is invalid or faulted."""
 
 
 class PhysicalParameterError(PlantError):
     """A parameter of the physical drive model is outside its admissible range."""
-
-
-class ConfigError(PlantError):
-    """A configuration value (parameter, params file entry, message field) is invalid."""
-

@@ -42,7 +42,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from cnc_sim_plant.errors import ConfigError, PlantError
+from cnc_common.errors import ConfigError
+from cnc_sim_plant.errors import PlantError
 
 __all__ = [
     "HAL_INSTALL_HINT",

@@ -19,13 +19,14 @@ from typing import Protocol
 
 import numpy as np
 
+from cnc_common.machine import SampledMachine
 from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.errors import PlantError
 
 __all__ = ["Machine", "MachineBackend", "MeasurementChain"]
 
 
-class MachineBackend(Protocol):
+class MachineBackend(SampledMachine, Protocol):
     """What the plant node drives: the simulated :class:`Machine`, or a driver to real axes.
 
     Sample k: :meth:`measure` gives y(k); :meth:`advance` applies u(k) and moves to k+1.

@@ -26,11 +26,11 @@ import numpy.typing as npt
 import scipy.optimize
 import scipy.signal
 
+from cnc_common.table_a2 import TABLE_A2 as _RAW_TABLE_A2
+from cnc_common.table_a2 import TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_sim_plant.errors import PlantError
 from cnc_sim_plant.friction import FrictionParams
 from cnc_sim_plant.physical import PhysicalAxisParams, frequency_response
-from cnc_sim_plant.table_a2 import TABLE_A2 as _RAW_TABLE_A2
-from cnc_sim_plant.table_a2 import TABLE_A2_DELAY, TABLE_A2_TS
 
 __all__ = [
     "DEFAULT_DAMPING",
@@ -103,7 +103,7 @@ TABLE_A2: dict[str, TableModel] = {
     )
     for axis, model in _RAW_TABLE_A2.items()
 }
-"""Table A.2 of the thesis (:mod:`cnc_sim_plant.table_a2`) as :class:`TableModel` per axis."""
+"""Table A.2 of the thesis (:mod:`cnc_common.table_a2`) as :class:`TableModel` per axis."""
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,24 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from cnc_sim_plant.cdr import decode_joint_state, encode_clock, encode_joint_state
+from cnc_common.cdr import decode_joint_state, encode_clock, encode_joint_state
+from cnc_common.errors import ConfigError
+from cnc_common.interface import (
+    JOINT_STATES_TOPIC,
+    PROGRAM_TOPIC,
+    ParamSpec,
+    SampleGrid,
+    command_topic,
+    merge_specs,
+)
+from cnc_common.ros_codecs import time_msg
+from cnc_common.ros_interface import (
+    ACK_TIMEOUT,
+    LATCHED_QOS,
+    STREAM_QOS,
+    GraphNode,
+    run_nodes,
+)
 from cnc_sim_plant.config import (
     BACKENDS,
     PlantSettings,
@@ -35,23 +52,7 @@ from cnc_sim_plant.config import (
     plant_specs,
 )
 from cnc_sim_plant.errors import PlantError
-from cnc_sim_plant.interface import (
-    JOINT_STATES_TOPIC,
-    PROGRAM_TOPIC,
-    ParamSpec,
-    SampleGrid,
-    command_topic,
-    merge_specs,
-)
 from cnc_sim_plant.lockstep import CommandGate, TickStats
-from cnc_sim_plant.ros_codecs import time_msg
-from cnc_sim_plant.ros_interface import (
-    ACK_TIMEOUT,
-    LATCHED_QOS,
-    STREAM_QOS,
-    GraphNode,
-    run_nodes,
-)
 
 __all__ = ["PlantNode", "main"]
 
@@ -138,7 +139,7 @@ class PlantNode(GraphNode):
         if not missing:
             try:
                 self.machine.enable()
-            except PlantError as error:
+            except (PlantError, ConfigError) as error:
                 self.finish(f"plant: fault: {error}")
                 return
             self._started = True
@@ -260,7 +261,7 @@ class PlantNode(GraphNode):
         if self.settings.mode == "realtime":
             try:
                 self.machine.hold()  # sample 0 waits for the axes: keep the drives alive
-            except PlantError as error:
+            except (PlantError, ConfigError) as error:
                 self.finish(f"plant: fault: {error}")
                 return
         now = time.monotonic()

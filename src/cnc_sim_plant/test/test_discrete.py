@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.errors import PlantError
-from cnc_sim_plant.table_a2 import TABLE_A2, TABLE_A2_DELAY
 
 
 @pytest.mark.parametrize("axis", sorted(TABLE_A2))

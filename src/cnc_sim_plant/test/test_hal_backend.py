@@ -12,7 +12,8 @@ from typing import Any
 
 import pytest
 
-from cnc_sim_plant.errors import ConfigError, PlantError
+from cnc_common.errors import ConfigError
+from cnc_sim_plant.errors import PlantError
 from cnc_sim_plant.hal_backend import HalMachine, hal_unavailable_reason, load_hal_file
 
 AXES = ("x", "y")

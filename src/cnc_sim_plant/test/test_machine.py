@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from cnc_common.table_a2 import TABLE_A2
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.errors import PlantError
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_sim_plant.table_a2 import TABLE_A2
 
 
 def _machine(chain: MeasurementChain) -> Machine:

@@ -18,7 +18,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from cnc_axis_control.model import AxisModel
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = ["AxisController", "AxisSample", "Handover", "LawContext", "LawSpec", "no_check"]
 

@@ -37,7 +37,7 @@ import numpy.typing as npt
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext
 from cnc_axis_control.model import AxisModel
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = [
     "BLEND_TIME",

@@ -42,7 +42,7 @@ from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.common import HANDOVER, CommandBlend, closed_loop, radial_curvature
 from cnc_axis_control.laws.p import KP
 from cnc_axis_control.model import AxisModel
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = [
     "COEFFICIENT",

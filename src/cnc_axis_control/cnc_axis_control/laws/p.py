@@ -15,7 +15,7 @@ from __future__ import annotations
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.common import HANDOVER, CommandBlend
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = ["KP", "SPEC", "ProportionalLaw", "check_p"]
 

@@ -113,7 +113,7 @@ from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.common import HANDOVER, CommandBlend, error_coefficients
 from cnc_axis_control.laws.p import KP
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = [
     "BREAKAWAY",

@@ -59,7 +59,7 @@ from cnc_axis_control.laws.common import (
     starting_jerk,
 )
 from cnc_axis_control.laws.p import KP
-from cnc_sim_plant.interface import ParamSpec
+from cnc_common.interface import ParamSpec
 
 __all__ = [
     "CUTOFF",

@@ -52,8 +52,8 @@ from cnc_axis_control.laws.common import (
 )
 from cnc_axis_control.laws.p import KP
 from cnc_axis_control.model import AxisModel
-from cnc_sim_plant.interface import ParamSpec
-from cnc_sim_plant.table_a2 import TABLE_A2_DELAY
+from cnc_common.interface import ParamSpec
+from cnc_common.table_a2 import TABLE_A2_DELAY
 
 __all__ = ["SPEC", "ZERO_RADIUS", "ZpetcDesign", "ZpetcLaw", "check_zpetc", "design_zpetc"]
 

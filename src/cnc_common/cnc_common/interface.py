@@ -21,7 +21,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from cnc_sim_plant.errors import ConfigError
+from cnc_common.errors import ConfigError
 
 __all__ = [
     "COMMAND_TOPIC",

@@ -1,7 +1,7 @@
 """The machine's interface on ROS 2: QoS profiles, parameter declaration and the node runner.
 
 This is the only shared module that imports rclpy; the pure contract is
-:mod:`cnc_sim_plant.interface`.
+:mod:`cnc_common.interface`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
-from cnc_sim_plant.interface import JOINT_STATES_TOPIC, ParamSpec, check_in_range
+from cnc_common.interface import JOINT_STATES_TOPIC, ParamSpec, check_in_range
 
 __all__ = [
     "ACK_TIMEOUT",

@@ -11,8 +11,8 @@ import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cnc_sim_plant.errors import ConfigError
-from cnc_sim_plant.interface import sample_of, sample_period_ns, stamp_of
+from cnc_common.errors import ConfigError
+from cnc_common.interface import sample_of, sample_period_ns, stamp_of
 
 __all__ = [
     "ReferenceChunk",

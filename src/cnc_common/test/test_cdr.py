@@ -7,7 +7,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from cnc_sim_plant.cdr import (
+from cnc_common.cdr import (
     decode_joint_state,
     decode_stamp,
     encode_clock,
