@@ -18,8 +18,22 @@ plant:
       a: [1.0, -1.79755510, 1.05122750, -0.25367240]
       delay: 3
       initial_position: 0.0   # mm
+      # Safety (a trip stops the machine: 0 V, drives disabled, the run fails naming the limit):
+      min_ferror: 1.0         # mm, following-error limit at low speed (LinuxCNC MIN_FERROR)
+      ferror: 5.0             # mm, following-error limit at max_velocity (LinuxCNC FERROR)
+      max_velocity: 200.0     # mm/s; in between the limit grows linearly with the speed
+      min_position: -1000.0   # mm, soft travel limits of the measurement and the reference
+      max_position: 1000.0    # mm
+      max_command: 100.0      # V, a larger (or non-finite) command trips
     "y":
       b: [0.00790339, 0.00560520, 0.00014294, 0.0]
       a: [1.0, -1.52942945, 0.64281390, -0.11338445]
       delay: 3
       initial_position: 0.0   # mm
+      # Safety (a trip stops the machine: 0 V, drives disabled, the run fails naming the limit):
+      min_ferror: 1.0         # mm, following-error limit at low speed (LinuxCNC MIN_FERROR)
+      ferror: 5.0             # mm, following-error limit at max_velocity (LinuxCNC FERROR)
+      max_velocity: 200.0     # mm/s; in between the limit grows linearly with the speed
+      min_position: -1000.0   # mm, soft travel limits of the measurement and the reference
+      max_position: 1000.0    # mm
+      max_command: 100.0      # V, a larger (or non-finite) command trips

@@ -3,8 +3,12 @@
 Times the identification of one 4000-sample record (Table A.2 X axis, P loop Kp = 1 V/mm,
 PRBS +-0.1 mm with n = 9, p = 2, 0.2 um measurement noise) with each of the four methods
 (CLOE, F-CLOE, AF-CLOE, X-CLOE) at the known delay d = 3, with the passes each needs, and
-compares the total with the 1 s target. Pre-processing and closed-loop validation are
-included in the per-method time. The full default delay search (d = 1..4) is timed too.
+compares the total with the 0.14 s target. Pre-processing and closed-loop validation are
+included in the per-method time. The full default delay search (d = 1..4) is timed too
+(target 0.7 s). Every time is measured for both per-sample loops, the compiled kernel
+(:mod:`cnc_identification.cloe_kernel`, the default) and the pure-Python reference loop
+(``kernel="python"``, the implementation before the kernel), in the same run, and printed
+with their ratio; the two must give the same estimates (checked here too).
 
 Usage::
 
@@ -20,7 +24,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "cnc_identification"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "cnc_common"))
 
+from cnc_common.table_a2 import TABLE_A2 as THESIS_TABLE
 from cnc_identification import (
     ALL_METHODS,
     estimate,
@@ -31,11 +37,11 @@ from cnc_identification import (
     validate,
 )
 
-TARGET_S = 1.0
-TABLE_A2 = {
-    "X": ((1.0, -1.79755510, 1.05122750, -0.25367240), (0.00708911, 0.00338940, 0.00115112)),
-    "Y": ((1.0, -1.52942945, 0.64281390, -0.11338445), (0.00790339, 0.00560520, 0.00014294)),
-}
+TARGET_S = 0.14
+SEARCH_TARGET_S = 0.7
+KERNELS = ("python", "compiled")
+# Table A.2 by the thesis's axis names: (A, B without its trailing zero coefficient).
+TABLE_A2 = {axis.upper(): (table["a"], table["b"][:3]) for axis, table in THESIS_TABLE.items()}
 
 
 def _record(axis: str, n_samples: int) -> tuple[list[float], list[float], list[float]]:
@@ -46,14 +52,56 @@ def _record(axis: str, n_samples: int) -> tuple[list[float], list[float], list[f
     return rec.u.tolist(), rec.y.tolist(), rec.r.tolist()
 
 
-def _time_method(u: list[float], y: list[float], r: list[float], method: str) -> tuple[float,
-                                                                                         int]:
-    """Seconds and passes of pre-processing + estimation + validation for one method."""
+def _time_method(u: list[float], y: list[float], r: list[float], method: str,
+                 kernel: str) -> tuple[float, int, tuple[float, ...]]:
+    """Seconds, passes and estimate of pre-processing + estimation + validation."""
     start = time.perf_counter()
     data = preprocess(u, y, ts=1e-3, reference=r)
-    est = estimate(data, method, orders=(2, 2), delay=3)
+    est = estimate(data, method, orders=(2, 2), delay=3, kernel=kernel)
     validate(data, a1=est.a1, b1=est.b1, delay=3)
-    return time.perf_counter() - start, est.passes
+    return time.perf_counter() - start, est.passes, est.theta
+
+
+def _best(runs: list[float]) -> str:
+    """Best and median of repeated runs."""
+    return f"{min(runs):7.3f} s ({statistics.median(runs):.3f})"
+
+
+def _methods(u: list[float], y: list[float], r: list[float], repeats: int) -> None:
+    """Time the four methods with both kernels; print the table and the ratio."""
+    totals = dict.fromkeys(KERNELS, 0.0)
+    print(f"  {'method':<7} {'python [s]':>18} {'compiled [s]':>18}  passes  ratio")
+    for method in ALL_METHODS:
+        runs = {k: [_time_method(u, y, r, str(method), k) for _ in range(repeats)]
+                for k in KERNELS}
+        if runs["python"][0][2] != runs["compiled"][0][2]:
+            raise SystemExit(f"{method}: the kernels disagree")
+        best = {k: min(t for t, _, _ in runs[k]) for k in KERNELS}
+        for k in KERNELS:
+            totals[k] += best[k]
+        print(f"  {method!s:<7} {_best([t for t, _, _ in runs['python']]):>18} "
+              f"{_best([t for t, _, _ in runs['compiled']]):>18}  {runs['python'][0][1]:6d}"
+              f"  {best['python'] / best['compiled']:5.1f}x")
+    print(f"  {'total':<7} {totals['python']:7.3f} s {'':10} {totals['compiled']:7.3f} s"
+          f" {'':17} {totals['python'] / totals['compiled']:5.1f}x   compiled / "
+          f"{TARGET_S} s target: {totals['compiled'] / TARGET_S:.2f}")
+
+
+def _search(u: list[float], y: list[float], r: list[float]) -> None:
+    """Time the full delay search with both kernels."""
+    times, models = {}, {}
+    for k in KERNELS:
+        start = time.perf_counter()
+        res = identify_axis(u, y, ts=1e-3, reference=r, kernel=k)
+        times[k] = time.perf_counter() - start
+        models[k] = res.model
+    if models["python"] != models["compiled"]:
+        raise SystemExit("delay search: the kernels disagree")
+    model = models["compiled"]
+    print(f"full delay search d = 1..4 x 4 methods: python {times['python']:.3f} s, compiled "
+          f"{times['compiled']:.3f} s, ratio {times['python'] / times['compiled']:.1f}x, "
+          f"compiled / {SEARCH_TARGET_S} s target: {times['compiled'] / SEARCH_TARGET_S:.2f} "
+          f"(selected d = {model.delay}, {model.method})")
 
 
 def main() -> None:
@@ -64,23 +112,14 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=4000)
     args = parser.parse_args()
     u, y, r = _record(args.axis, args.samples)
+    start = time.perf_counter()
+    _time_method(u, y, r, "afcloe", "compiled")
+    print(f"first compiled call (numba cache load or compilation): "
+          f"{time.perf_counter() - start:.2f} s")
     print(f"axis {args.axis}, N = {args.samples}, best of {args.repeats} runs "
           f"(median in brackets)")
-    total = 0.0
-    for method in ALL_METHODS:
-        runs = [_time_method(u, y, r, str(method)) for _ in range(args.repeats)]
-        best = min(t for t, _ in runs)
-        total += best
-        passes = runs[0][1]
-        print(f"  {method!s:<7} {best:7.3f} s  ({statistics.median(t for t, _ in runs):.3f} s)"
-              f"  passes {passes:2d}  {1e3 * best / passes:6.1f} ms/pass")
-    print(f"  {'total':<7} {total:7.3f} s   ratio to the {TARGET_S:.0f} s target: "
-          f"{total / TARGET_S:.2f}")
-    start = time.perf_counter()
-    res = identify_axis(u, y, ts=1e-3, reference=r)
-    search = time.perf_counter() - start
-    print(f"full delay search d = 1..4 x 4 methods: {search:.3f} s "
-          f"(selected d = {res.model.delay}, {res.model.method})")
+    _methods(u, y, r, args.repeats)
+    _search(u, y, r)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Optional: add LinuxCNC HAL for the plant's `backend: hal` (issue 6). Installs Debian's
+# Optional: add LinuxCNC HAL for the plant's `backend: hal`. Installs Debian's
 # linuxcnc-uspace (no recommends: no RT kernel, no GUI; about 270 MB) and makes its `hal` module
 # importable in the project's venv through a .pth file pointing at a folder with links to just
 # hal.py and _hal*.so (the whole dist-packages would drag in Debian's old numpy). The module is

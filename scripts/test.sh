@@ -9,12 +9,15 @@ cd "$root"
 bash scripts/setup.sh
 # LinuxCNC HAL for the plant's hal backend (optional; its tests skip without it). CI sets this.
 if [ "${CNC_WITH_HAL:-0}" = 1 ]; then bash scripts/install_hal.sh; fi
+# iptables for the packet-loss tests between the tests' own network namespaces (root only).
+bash scripts/install_net_tools.sh
 source scripts/env.sh
 echo "== ruff"
 ruff check .
 echo "== mypy"
 mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
-  src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification tools/cnc_tools
+  src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification \
+  src/cnc_view/cnc_view tools/cnc_tools
 echo "== pytest (in a loopback-only network namespace)"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "$@"

@@ -13,9 +13,7 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 import rclpy
@@ -30,7 +28,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from cnc_tools.bag_record import to_bag_qos
+from cnc_tools.bags.record import to_bag_qos
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
+    from pathlib import Path
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 STATES, CHATTER, CLOCK = "/play/joint_states", "/play/chatter", "/clock"

@@ -33,7 +33,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from cnc_tools.scenario import ScenarioError, scenario_from_dict
+from cnc_tools.launching.scenario import ScenarioError, scenario_from_dict
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 # A line, then a CCW and a CW circle of 5 mm radius: about 3 s of samples at 1 ms.
@@ -49,8 +49,13 @@ TOPICS = ("/cnc/program", "/cnc/joint_states")
 DRIVER = """
 import sys
 from pathlib import Path
-from cnc_tools.launcher import launch
-from cnc_tools.scenario import build_graph, load_scenario, node_parameters, write_params_file
+from cnc_tools.launching.launcher import launch
+from cnc_tools.launching.scenario import (
+    build_graph,
+    load_scenario,
+    node_parameters,
+    write_params_file,
+)
 scenario, run_dir = load_scenario(Path(sys.argv[1])), Path(sys.argv[2])
 params = node_parameters(scenario, run_dir)
 params["plant"]["min_subscribers"] += int(sys.argv[3])

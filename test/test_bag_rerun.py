@@ -1,4 +1,4 @@
-"""Lockstep re-run of a recorded contour (issue 5): same law, same samples; another law runs."""
+"""Lockstep re-run of a recorded contour: same law, same samples; another law runs."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import json
 import numpy as np
 from graph_helpers import run_job
 
-from cnc_tools.bag_read import read_run
-from cnc_tools.rerun import rerun
+from cnc_tools.bags.read import read_run
+from cnc_tools.jobs.rerun import rerun
 
 
 def _recorded_positions(bag) -> np.ndarray:

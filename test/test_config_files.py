@@ -9,7 +9,7 @@ import yaml
 
 from cnc_interpolator.program_io import load_program
 from cnc_interpolator.trajectory import sample_program
-from cnc_tools.scenario import (
+from cnc_tools.launching.scenario import (
     ScenarioError,
     load_scenario,
     node_parameters,

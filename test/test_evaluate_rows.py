@@ -5,7 +5,14 @@ from __future__ import annotations
 import pytest
 
 from cnc_axis_control.registry import law_names
-from cnc_tools.evaluate import CONDITIONS, TESTS, Case, base_contexts, row_labels, run_case
+from cnc_tools.evaluation.evaluate import (
+    CONDITIONS,
+    TESTS,
+    Case,
+    base_contexts,
+    row_labels,
+    run_case,
+)
 
 CIRCLE = next(t for t in TESTS if t.name == "circle@1000")
 LINEAR = CONDITIONS[0]

@@ -1,4 +1,4 @@
-"""Steady-state contour and following errors measured on the running graph (issue 2 acceptance).
+"""Steady-state contour and following errors measured on the running graph.
 
 References (thesis ch. 3-4, analytic): a type-1 axis with loop gain K = Kp Kv follows a ramp of
 slope v with e_ss = v/K; a 45 deg line traced with unequal loop gains has the steady contour

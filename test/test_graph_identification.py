@@ -1,4 +1,4 @@
-"""Closed-loop identification on the running graph (issue 4 acceptance).
+"""Closed-loop identification on the running graph.
 
 ``cnc identify`` runs the thesis experiment (P loop Kp = 1 V/mm, PRBS n = 9, p = 2, +-0.1 mm,
 N = 4000 per axis) on the simulated machine with the linear ``identified`` Table A.2 model,
@@ -16,8 +16,7 @@ import os
 import signal
 import subprocess
 import time
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import rclpy
 import yaml
@@ -30,7 +29,11 @@ from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import LAWS
 from cnc_common.ros_interface import LATCHED_QOS
 from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY
+from cnc_common.transfer_function import MODEL_PARAMETERS, PARAM_A, PARAM_B, PARAM_DELAY
 from cnc_identification import DiscreteModel
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 NOISE = 0.0002  # mm = 0.2 um (the plant's quantization stays at 1 um)
 LAW = "zpetc" if "zpetc" in LAWS else "tseec"
@@ -121,10 +124,10 @@ def test_identified_models_contour_within_twice_the_true_models(tmp_path, ros_co
         loader = Node(f"axis_{axis}", context=ros_context, use_global_arguments=False,
                       cli_args=["--ros-args", "--params-file", str(params_file)],
                       automatically_declare_parameters_from_overrides=True)
-        values = {n: loader.get_parameter(n).value for n in ("model.b", "model.a", "model.delay")}
+        values = {n: loader.get_parameter(n).value for n in MODEL_PARAMETERS}
         loader.destroy_node()
-        assert values == {"model.b": models[axis]["b"], "model.a": models[axis]["a"],
-                          "model.delay": TABLE_A2_DELAY}
+        assert values == {PARAM_B: models[axis]["b"], PARAM_A: models[axis]["a"],
+                          PARAM_DELAY: TABLE_A2_DELAY}
         overrides[axis] = values
     assert yaml.safe_load(params_file.read_text())["axis_x"]["ros__parameters"] == overrides["x"]
 

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cnc_axis_control.registry import law_names
-from cnc_tools.param_tool import get_parameters, set_parameters
+from cnc_tools.params.tool import ParamToolError, get_parameters, set_parameters
 
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
         "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]}]}
@@ -50,7 +50,7 @@ def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:
     listed = _param("list", "/axis_y")
     assert "kp" in listed.stdout
     assert "[V/mm]" in listed.stdout
-    refused = _param("set", "/axis_y", "kp", "500.0")
+    refused = _param("set", "/axis_y", "kp", "500")  # an integer word for a double: converted
     assert refused.returncode == 1
     assert "kp: rejected:" in refused.stdout
     assert "500" in refused.stdout
@@ -60,8 +60,10 @@ def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:
     assert "controller='pid' is not one of" in reason
     for name in law_names():  # the reason lists every valid law
         assert name in reason
-    [(_, ok, reason)] = set_parameters(node, "/axis_y", [("kp", 6.0)])
+    [(_, ok, reason)] = set_parameters(node, "/axis_y", [("kp", 6)])  # int for a double
     assert ok, reason
+    with pytest.raises(ParamToolError, match=r"/axis_y has no parameter 'kpp' \(did you mean "):
+        set_parameters(node, "/axis_y", [("kpp", 1.0)])
     assert get_parameters(node, "/axis_y", ["kp"]) == {"kp": 6.0}
 
     while process.poll() is None:

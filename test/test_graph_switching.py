@@ -1,4 +1,4 @@
-"""Switching control laws live, mid-contour, through the parameter service (issue 3).
+"""Switching control laws live, mid-contour, through the parameter service.
 
 The run is a lockstep 10 mm-radius circle at 1000 mm/min on the linear Table A.2 plant; the
 test switches both axes through every registered law while it runs and records every command
@@ -25,16 +25,17 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.base import LawContext
 from cnc_axis_control.laws.feedforward import closed_loop_magnitude
+from cnc_axis_control.laws.parameters import LawSettings
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law, law_names
-from cnc_axis_control.settings import node_specs
+from cnc_axis_control.typed_settings import replace_values
 from cnc_common.table_a2 import TABLE_A2
 from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
-from cnc_tools.param_tool import set_parameters
+from cnc_tools.params.tool import set_parameters
 
 PROGRAM = circle_program(10.0, 1000.0)
 LINEAR = {"quantization": 0.0, "saturation": 1000.0}
@@ -50,8 +51,8 @@ TOLERANCE = 1.0 / closed_loop_magnitude(MODELS["x"], KP["x"], 1000.0 / 60.0 / 10
 @functools.cache
 def _steady_step(law: str) -> float:
     """Largest steady-state |u(k) - u(k-1)| of ``law`` on axis x, without switching."""
-    defaults = {name: spec.default for name, spec in node_specs().items()}
-    laws = {a: build_law(law, LawContext(a, 1e-3, {**defaults, "kp": KP[a]}, MODELS[a], 20))
+    settings = {a: replace_values(LawSettings(), {"kp": KP[a]}) for a in MODELS}
+    laws = {a: build_law(law, LawContext(a, 1e-3, settings[a], MODELS[a], 20))
             for a in MODELS}
     chain = MeasurementChain(saturation=1000.0, quantization=0.0)
     machine = Machine({a: DiscreteAxis(v["b"], v["a"], 3) for a, v in TABLE_A2.items()},

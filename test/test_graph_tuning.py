@@ -1,4 +1,4 @@
-"""The gain-matching procedure of thesis ch. 4, run on the running graph (issue 3).
+"""The gain-matching procedure of thesis ch. 4, run on the running graph.
 
 The plant's X axis is 20 % stronger than the controllers' model (x.b scaled by 1.2), so the
 matched gains computed from the model give K_x = 120/s. The procedure measures each axis's
@@ -14,7 +14,7 @@ from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.procedures import match_gains
 from cnc_common.table_a2 import TABLE_A2
-from cnc_tools.experiment import GraphExperiment
+from cnc_tools.jobs.tune import GraphExperiment
 
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 

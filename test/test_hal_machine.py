@@ -1,4 +1,4 @@
-"""The plant's HAL backend against LinuxCNC HAL's own realtime components (issue 6).
+"""The plant's HAL backend against LinuxCNC HAL's own realtime components.
 
 Needs LinuxCNC HAL (``bash scripts/install_hal.sh``; .ci/run installs it); without it every test
 here skips with the reason. The machine is config/hal/sim_machine.hal, built only from HAL's
@@ -25,8 +25,8 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -40,7 +40,10 @@ from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_common.table_a2 import TABLE_A2
 from cnc_sim_plant.hal_backend import hal_unavailable_reason
-from cnc_tools.hal_session import clear_hal, hal_missing_reason, hal_session
+from cnc_tools.launching.hal_session import clear_hal, hal_missing_reason, hal_session
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
 
 ROOT = Path(__file__).resolve().parents[1]
 MACHINE = ROOT / "config" / "hal" / "sim_machine.hal"
@@ -163,10 +166,9 @@ def test_a_line_on_the_hal_machine_in_real_time(hal_machine: Path, ros_context) 
     statuses: list[dict[str, str]] = []
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name == "cnc/plant":
-                statuses.append({"hardware_id": status.hardware_id, "message": status.message,
-                                 **{v.key: v.value for v in status.values}})
+        statuses.extend({"hardware_id": status.hardware_id, "message": status.message,
+                         **{v.key: v.value for v in status.values}}
+                        for status in msg.status if status.name == "cnc/plant")
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
     executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)

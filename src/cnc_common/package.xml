@@ -14,6 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scipy</test_depend>
   <test_depend>sensor_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
 

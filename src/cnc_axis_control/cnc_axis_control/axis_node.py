@@ -4,7 +4,8 @@ Subscribes /cnc/reference (chunks) and /cnc/joint_states; for every y(k) it publ
 u(k) on /cnc/<axis>/command as soon as the reference window r(k..k+preview) is buffered. A
 re-sent y(k) gets the same u(k) again. Parameters are validated as a whole: a rejected change
 leaves the running law untouched, an accepted one rebuilds the law and hands the running state
-over (bumpless), effective from the next sample.
+over (bumpless), effective from the next sample, or from the sample ``switch.at_sample`` set
+in the same call (the same on every axis: :mod:`cnc_axis_control.switching`, ``cnc switch``).
 """
 
 from __future__ import annotations
@@ -12,11 +13,11 @@ from __future__ import annotations
 import json
 import sys
 import time
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -25,7 +26,8 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisController, AxisSample, Handover
 from cnc_axis_control.reference_buffer import ReferenceBuffer
 from cnc_axis_control.registry import build_law
-from cnc_axis_control.settings import context_from_values, node_specs
+from cnc_axis_control.settings import AxisSettings, axis_settings, context_of, node_specs
+from cnc_axis_control.switching import AT_SAMPLE, NOW, ScheduledSwitch, due, request_problem
 from cnc_common.cdr import decode_joint_state, encode_joint_state
 from cnc_common.errors import ConfigError
 from cnc_common.interface import (
@@ -49,6 +51,9 @@ from cnc_common.ros_interface import (
     run_nodes,
 )
 
+if TYPE_CHECKING:
+    from rclpy.parameter import Parameter
+
 __all__ = ["AxisNode", "main"]
 
 
@@ -61,17 +66,18 @@ class AxisNode(GraphNode):
         self._specs = node_specs()
         declare_specs(self, self._specs.values())
         self._values: dict[str, object] = parameter_values(self, self._specs.values())
-        self.axis = str(self._values["axis"])
+        self.settings = axis_settings(self._values)
+        self.axis = self.settings.axis
         self._name = [self.axis]
-        self.ts = float(self._values["ts"])  # type: ignore[arg-type]
-        self.preview = int(self._values["preview"])  # type: ignore[call-overload]
-        context = context_from_values(self._values)
-        self.law: AxisController = build_law(str(self._values["controller"]), context)
+        self.ts = self.settings.ts
+        self.preview = self.settings.preview
+        self.law: AxisController = build_law(self.settings.controller, context_of(self.settings))
         self.state = Handover()
         self.references = ReferenceBuffer()
         self.end_sample: int | None = None
         self._pending: tuple[int, float] | None = None
         self._last_sample_time: float | None = None
+        self._scheduled: ScheduledSwitch[tuple[AxisSettings, AxisController]] | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._pub = self.create_publisher(JointState, command_topic(self.axis), STREAM_QOS)
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference,
@@ -81,7 +87,7 @@ class AxisNode(GraphNode):
         self.grid = SampleGrid(self.ts)
         self.create_subscription(String, PROGRAM_TOPIC, self._on_program, LATCHED_QOS)
         self.create_timer(0.1, self._on_watchdog)
-        self.get_logger().info(f"axis {self.axis}: controller {self._values['controller']}")
+        self.get_logger().info(f"axis {self.axis}: controller {self.settings.controller}")
 
     # ----------------------------------------------------------------- parameters
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -92,17 +98,43 @@ class AxisNode(GraphNode):
                 if reason is not None:
                     return SetParametersResult(successful=False, reason=reason)
                 proposed[param.name] = param.value
+        requested = next((int(p.value) for p in params if p.name == AT_SAMPLE), None)
+        pending = self._scheduled.at_sample if self._scheduled is not None else None
+        problem = request_problem(self.axis, requested=requested, pending=pending,
+                                  newest=self.state.k)
+        if problem is not None:
+            return SetParametersResult(successful=False, reason=problem)
         try:
-            law = build_law(str(proposed["controller"]), context_from_values(proposed))
+            settings = axis_settings(proposed)
+            law = build_law(settings.controller, context_of(settings))
         except ControllerError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        retune = proposed["controller"] == self._values["controller"]
-        law.handover(self.state._replace(retune=retune))
-        self.law, self._values = law, proposed
-        self.get_logger().info(
-            f"axis {self.axis}: now {proposed['controller']} from sample {self.state.k + 1}"
-        )
+        self._values, self._scheduled = proposed, None
+        if requested is not None and requested != NOW:
+            self._scheduled = ScheduledSwitch(requested, (settings, law))
+            self.get_logger().info(
+                f"axis {self.axis}: {settings.controller} scheduled for sample {requested}")
+        elif replace(settings, switch=self.settings.switch) == self.settings:
+            # Nothing changes (a cancel restores the running settings): no handover.
+            if pending is not None:
+                self.get_logger().info(f"axis {self.axis}: switch at sample {pending} cancelled")
+        else:
+            self._switch(settings, law, self.state.k + 1)
         return SetParametersResult(successful=True)
+
+    def _switch(self, settings: AxisSettings, law: AxisController, k: int,
+                at_sample: int | None = None) -> None:
+        """Hand the running state over to ``law``, which computes u from sample ``k`` on.
+
+        ``at_sample`` is the sample of a scheduled switch (``k`` is later where the axis did
+        not answer that sample: in real time it answers only the newest one).
+        """
+        retune = settings.controller == self.settings.controller
+        law.handover(self.state._replace(retune=retune))
+        self.law, self.settings = law, settings
+        note = "" if at_sample is None else f" (switch at sample {at_sample})"
+        self.get_logger().info(
+            f"axis {self.axis}: now {settings.controller} from sample {k}{note}")
 
     # ----------------------------------------------------------------- inputs
     def _on_program(self, msg: String) -> None:
@@ -148,13 +180,17 @@ class AxisNode(GraphNode):
         if window is None:
             return
         self._pending = None
+        if self._scheduled is not None and due(self._scheduled, k):
+            (settings, law), at_sample = self._scheduled.change, self._scheduled.at_sample
+            self._scheduled = None
+            self._switch(settings, law, k, at_sample)
         sample = AxisSample(k, measured, window[0], window[1], window[2])
         command = self.law.update(sample)
         self.state = Handover(k, command, sample.error, measured)
         self._publish_command(k, command, measured)
         self.references.trim(k)
         if self.end_sample is not None and k >= self.end_sample - 1 and \
-                self._values["exit_at_end"]:
+                self.settings.exit_at_end:
             self._pub.wait_for_all_acked(ACK_TIMEOUT)
             self.finish()
 
@@ -165,7 +201,7 @@ class AxisNode(GraphNode):
 
     def _on_watchdog(self) -> None:
         last = self._last_sample_time
-        timeout = float(self._values["peer_timeout"])  # type: ignore[arg-type]
+        timeout = self.settings.peer_timeout
         running = self.end_sample is None or self.state.k < self.end_sample - 1
         if last is None or self.finished.done() or not running:
             return

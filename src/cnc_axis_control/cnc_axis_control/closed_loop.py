@@ -9,13 +9,17 @@ ROS-free ceiling.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnc_axis_control.laws.base import AxisController, AxisSample, Handover
-from cnc_common.machine import SampledMachine
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from cnc_common.machine import SampledMachine
 
 __all__ = ["ClosedLoopRun", "Switch", "simulate"]
 

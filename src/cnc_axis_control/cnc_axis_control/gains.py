@@ -14,13 +14,17 @@ phase-crossover frequencies (arg G = -180 deg), checked against the closed-loop 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import brentq
 
 from cnc_axis_control.errors import ControllerError
-from cnc_axis_control.model import AxisModel
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from cnc_axis_control.model import AxisModel
 
 __all__ = ["check_kp", "kp_stability_limit", "matched_gains"]
 

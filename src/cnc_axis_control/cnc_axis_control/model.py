@@ -1,56 +1,70 @@
 """The open-loop axis model the model-based laws use: y/u = q^-d B(q^-1)/A(q^-1).
 
-u is the analog velocity command in V and y the position in mm; A is monic and, for a feed
-drive, contains the integrator (A(1) = 0). The velocity gain of such a model is
+u is the analog velocity command in V and y the position in mm. The model is a
+:class:`cnc_common.transfer_function.TransferFunction` (monic A, finite coefficients, Ts > 0)
+plus what the axis laws need beyond it: no direct feedthrough (d >= 1, a law predicts y(k+1)
+from u(k)) and a nonzero static gain B(1) (the gain check and the feedforward laws divide by
+it). For a feed drive A contains the integrator, A = A1 (1 - q^-1), and the velocity gain is
 
-    Kv = B(1) / (A1(1) * Ts)   [mm/s/V],   A = A1 (1 - q^-1),
+    Kv = B(1) / (A1(1) * Ts)   [mm/s/V],
 
 which for Table A.2 gives about 25.5 mm/s/V (X) and 23.4 mm/s/V (Y).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass
-
-import numpy as np
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from cnc_axis_control.errors import ModelError
+from cnc_common.errors import TransferFunctionError
+from cnc_common.transfer_function import (
+    TransferFunction,
+    causality_problem,
+    static_gain_problem,
+)
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
+    import numpy as np
 
 __all__ = ["AxisModel"]
 
 
 @dataclass(frozen=True)
 class AxisModel:
-    """A discrete axis model.
+    """A discrete axis model usable by the axis laws.
 
     Attributes:
         b: B coefficients of q^0..q^-nb after the delay, mm/V.
         a: Monic A coefficients of q^0..q^-na.
         delay: Input delay d in samples (>= 1).
         ts: Sample time in s.
+        tf: The validated transfer function all the math is delegated to.
+
+    Raises:
+        ModelError: the transfer function is malformed, d < 1 or B(1) = 0.
     """
 
     b: tuple[float, ...]
     a: tuple[float, ...]
     delay: int
     ts: float
+    tf: TransferFunction = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        """Validate the coefficients."""
-        if not self.a or not self.b:
-            raise ModelError(f"model needs A and B coefficients, got A={self.a}, B={self.b}")
-        if not all(math.isfinite(c) for c in (*self.a, *self.b)):
-            raise ModelError(f"model coefficients must be finite, got A={self.a}, B={self.b}")
-        if abs(self.a[0] - 1.0) > 1e-12:
-            raise ModelError(f"model A must be monic: a0={self.a[0]}, expected 1.0")
-        if self.delay < 1:
-            raise ModelError(f"model delay d={self.delay} samples must be >= 1")
-        if not math.isfinite(self.ts) or self.ts <= 0.0:
-            raise ModelError(f"model sample time ts={self.ts} s must be positive")
-        if abs(sum(self.b)) < 1e-15:
-            raise ModelError(f"model static gain B(1)={sum(self.b)} must be nonzero")
+        """Validate through the transfer-function type, then the laws' own rules."""
+        try:
+            tf = TransferFunction(self.b, self.a, self.delay, self.ts)
+        except TransferFunctionError as error:
+            raise ModelError(str(error)) from error
+        problem = causality_problem(tf) or static_gain_problem(tf)
+        if problem is not None:
+            raise ModelError(problem)
+        object.__setattr__(self, "tf", tf)
+        for name in ("b", "a", "delay", "ts"):
+            object.__setattr__(self, name, getattr(tf, name))
 
     @classmethod
     def from_lists(
@@ -59,10 +73,28 @@ class AxisModel:
         """Build a model from plain sequences (e.g. parameter values)."""
         return cls(tuple(float(c) for c in b), tuple(float(c) for c in a), int(delay), ts)
 
+    @classmethod
+    def from_transfer_function(cls, tf: TransferFunction) -> AxisModel:
+        """Build a model from a transfer function (checking d >= 1 and B(1) != 0)."""
+        return cls(tf.b, tf.a, tf.delay, tf.ts)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, object], ts: float) -> AxisModel:
+        """Build a model from the ``model.b``, ``model.a``, ``model.delay`` parameter values.
+
+        Raises:
+            ModelError: a parameter is missing or the model is malformed.
+        """
+        try:
+            tf = TransferFunction.from_parameters(values, ts=ts)
+        except TransferFunctionError as error:
+            raise ModelError(str(error)) from error
+        return cls.from_transfer_function(tf)
+
     @property
     def has_integrator(self) -> bool:
         """True when A(1) = 0, i.e. the model integrates velocity to position."""
-        return abs(sum(self.a)) < 1e-9 * max(abs(c) for c in self.a)
+        return self.tf.has_integrator
 
     @property
     def a1(self) -> np.ndarray:
@@ -71,27 +103,23 @@ class AxisModel:
         Raises:
             ModelError: the model has no integrator.
         """
-        if not self.has_integrator:
-            raise ModelError(f"model A={self.a} has no integrator (A(1)={sum(self.a):.3g})")
-        quotient, _ = np.polydiv(np.asarray(self.a), np.array([1.0, -1.0]))
-        return np.asarray(quotient, dtype=float)
+        try:
+            return self.tf.a1
+        except TransferFunctionError as error:
+            raise ModelError(str(error)) from error
 
     @property
     def velocity_gain(self) -> float:
         """Kv = B(1)/(A1(1) Ts) in mm/s/V."""
-        return float(sum(self.b) / (float(np.sum(self.a1)) * self.ts))
+        try:
+            return self.tf.velocity_gain
+        except TransferFunctionError as error:
+            raise ModelError(str(error)) from error
 
     def frequency_response(self, freqs_hz: np.ndarray) -> np.ndarray:
         """Return G(e^{jwTs}) = e^{-jwdTs} B/A at ``freqs_hz`` (mm/V)."""
-        z_inv = np.exp(-2j * np.pi * np.asarray(freqs_hz) * self.ts)
-        num = np.polyval(self.b[::-1], z_inv)
-        den = np.polyval(self.a[::-1], z_inv)
-        return np.asarray(z_inv**self.delay * num / den)
+        return self.tf.frequency_response(freqs_hz)
 
     def closed_loop_poles(self, kp: float) -> np.ndarray:
         """Return the poles of the P loop u = kp (r - y): roots of A + kp q^-d B in z."""
-        n = max(len(self.a), self.delay + len(self.b))
-        char = np.zeros(n)
-        char[: len(self.a)] += self.a
-        char[self.delay : self.delay + len(self.b)] += kp * np.asarray(self.b)
-        return np.asarray(np.roots(char))
+        return self.tf.closed_loop_poles(r=(kp,))

@@ -28,20 +28,23 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from scipy.signal import lfilter
 
 from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.errors import ControllerError
-from cnc_axis_control.laws.base import LawContext
-from cnc_axis_control.laws.common import closed_loop
 from cnc_axis_control.laws.feedforward import COEFFICIENT, coefficient_from_radial_error
 from cnc_axis_control.laws.p import KP
-from cnc_axis_control.model import AxisModel
+from cnc_axis_control.laws.series import closed_loop
 from cnc_axis_control.registry import build_law
-from cnc_common.machine import SampledMachine
+from cnc_axis_control.typed_settings import replace_values
+
+if TYPE_CHECKING:
+    from cnc_axis_control.laws.base import LawContext
+    from cnc_axis_control.model import AxisModel
+    from cnc_common.machine import SampledMachine
 
 __all__ = [
     "Breakaway",
@@ -118,7 +121,7 @@ class SimulatedExperiment:
         Args:
             machine: Factory of the machine, called once per run.
             contexts: Base law context per axis (model, default parameters, preview); a run's
-                parameters override its ``params``.
+                parameters override its ``settings`` by name.
         """
         self._machine = machine
         self._contexts = dict(contexts)
@@ -142,7 +145,8 @@ class SimulatedExperiment:
         preview = 0
         for axis in self._axes:
             base = self._contexts[axis]
-            context = dataclasses.replace(base, params={**base.params, **params.get(axis, {})})
+            settings = replace_values(base.settings, params.get(axis, {}))
+            context = dataclasses.replace(base, settings=settings)
             laws[axis] = build_law(controller, context)
             preview = max(preview, base.preview)
         run = simulate(laws, self._machine(), reference, preview=preview)
@@ -434,7 +438,7 @@ def calibrate_u_max(experiment: Experiment, kp: Mapping[str, float],
 
     Each axis runs a single velocity reversal (:func:`reversal_reference`) under the stiction
     law for a grid of pulse amplitudes in [0, ``upper``]; the excess following error beyond
-    the frictionless linear P loop (the model's closed loop, :func:`laws.common.closed_loop`,
+    the frictionless linear P loop (the model's closed loop, :func:`laws.series.closed_loop`,
     filtered over the reference) is measured over the reversal, and u_max is the amplitude
     with the smallest RMS excess error, refined by a parabola through it and its neighbours.
 

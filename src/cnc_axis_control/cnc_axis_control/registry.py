@@ -1,14 +1,20 @@
-"""The registry of control laws: a new law is one module plus one line here.
+"""The registry of control laws: a new law is one module, its settings group and one line here.
+
+The settings group (its parameters, typed) goes into :mod:`cnc_axis_control.laws.parameters`.
 
 The axis node knows no law by name; it looks the ``controller`` parameter up in :data:`LAWS`.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws import feedforward, ismc, p, stiction, tseec, zpetc
-from cnc_axis_control.laws.base import AxisController, LawContext, LawSpec
 from cnc_common.interface import ParamSpec, merge_specs
+
+if TYPE_CHECKING:
+    from cnc_axis_control.laws.base import AxisController, LawContext, LawSpec
 
 __all__ = ["LAWS", "build_law", "law_names", "law_params", "switch_problem"]
 

@@ -7,24 +7,29 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnc_axis_control.closed_loop import ClosedLoopRun, Switch, simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.base import AxisController, LawContext
+from cnc_axis_control.laws.parameters import LawSettings
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law
-from cnc_axis_control.settings import node_specs
+from cnc_axis_control.typed_settings import replace_values
 from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
-from cnc_interpolator.geometry import Program
 from cnc_interpolator.trajectory import SampledTrajectory, sample_program, steady_state_mask
 from cnc_sim_plant.discrete import DiscreteAxis
-from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.machine import Machine, MeasurementChain
 from cnc_sim_plant.physical import PhysicalAxis
 from cnc_sim_plant.physical_fit import default_axis_params
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from cnc_interpolator.geometry import Program
+    from cnc_sim_plant.dynamics import AxisDynamics
 
 TS = TABLE_A2_TS
 PREVIEW = 20  # samples: the axis node's default preview
@@ -32,13 +37,15 @@ MODELS = {a: AxisModel.from_lists(v["b"], v["a"], TABLE_A2_DELAY, TS) for a, v i
 KP = matched_gains(MODELS)  # K = Kp Kv = 100 1/s on both axes
 LINEAR = MeasurementChain(saturation=math.inf, quantization=0.0)
 ENCODER = MeasurementChain(saturation=10.0, quantization=0.001)  # 1 BLU = 1 um, +-10 V DAC
-DEFAULTS = {name: spec.default for name, spec in node_specs().items()}
 
 
 def context(axis: str, **params: object) -> LawContext:
-    """Return the law context of ``axis``: node defaults, matched Kp, Table A.2 model."""
-    values = {**DEFAULTS, "kp": KP[axis], **params}
-    return LawContext(axis, TS, values, MODELS[axis], PREVIEW)
+    """Return the law context of ``axis``: default settings, matched Kp, Table A.2 model.
+
+    ``params`` override settings by parameter name (``**{"tseec.gain": 0.5}``).
+    """
+    settings = replace_values(LawSettings(), {"kp": KP[axis], **params})
+    return LawContext(axis, TS, settings, MODELS[axis], PREVIEW)
 
 
 def laws(name: str, per_axis: Mapping[str, Mapping[str, object]] | None = None,

@@ -27,7 +27,7 @@ import pytest
 from law_harness import KP, MODELS, context, laws, physical_machine, radial_um, reversals, run
 from scipy.signal import lfilter
 
-from cnc_axis_control.laws.common import closed_loop
+from cnc_axis_control.laws.series import closed_loop
 from cnc_axis_control.procedures import (
     SimulatedExperiment,
     TorqueStepCalibration,
@@ -38,7 +38,7 @@ from cnc_axis_control.procedures import (
 from cnc_interpolator.contour import contour_error
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program
-from cnc_sim_plant.physical import breakaway_command
+from cnc_sim_plant.physical_breakaway import breakaway_command
 from cnc_sim_plant.physical_fit import default_axis_params
 
 FEEDS = (1000.0, 2000.0, 4000.0)
@@ -100,8 +100,8 @@ def test_breakaway_displacement_is_the_encoder_resolution() -> None:
 
 
 def test_calibrated_pulse_is_near_the_static_breakaway_command() -> None:
-    # Outside reference: Fs / (beta Kp g) of the drive (physical.breakaway_command), 30 mV
-    # (X) and 26 mV (Y); the experiment only sees positions.
+    # Outside reference: Fs / (beta Kp g) of the drive (physical_breakaway.breakaway_command),
+    # 30 mV (X) and 26 mV (Y); the experiment only sees positions.
     for axis, params in _stiction_params().items():
         static = breakaway_command(default_axis_params(axis))
         assert params["stiction.u_max"] == pytest.approx(static, rel=0.25), axis

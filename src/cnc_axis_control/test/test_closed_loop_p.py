@@ -39,7 +39,7 @@ def _run_line(gains: dict[str, float], feed: float = 3000.0, angle: float = 45.0
 def test_matched_gains_give_no_steady_contour_error() -> None:
     program, _, run, steady = _run_line(matched_gains(MODELS))
     eps_um = contour_error(program.segments, run.measured[steady]) * 1e3
-    assert eps_um.max() < 0.01  # um (issue 2 acceptance)
+    assert eps_um.max() < 0.01  # um
 
 
 def test_equal_gains_give_the_analytic_contour_and_following_errors() -> None:

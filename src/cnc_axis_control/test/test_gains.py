@@ -15,7 +15,7 @@ MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.
 
 @pytest.mark.parametrize(("axis", "kv"), [("x", 25.5), ("y", 23.4)])
 def test_velocity_gain_matches_design_note(axis: str, kv: float) -> None:
-    # ../shared/DESIGN.md: Kv = B(1)/(A1(1) Ts) is about 25.5 (X) and 23.4 (Y) mm/s/V.
+    # The design proposal's figures: Kv = B(1)/(A1(1) Ts) is about 25.5 (X) and 23.4 (Y) mm/s/V.
     assert MODELS[axis].velocity_gain == pytest.approx(kv, abs=0.05)
 
 
@@ -46,7 +46,7 @@ def test_matched_gains_equalise_the_loop_gain() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "words"),
     [({"a": (2.0, 1.0)}, "monic"), ({"delay": 0}, "delay"), ({"b": (math.nan,)}, "finite"),
-     ({"b": (0.0,)}, "static gain")],
+     ({"b": (0.01, -0.01)}, "static gain"), ({"b": (0.0,)}, "nonzero coefficient")],
 )
 def test_bad_models_are_rejected(kwargs: dict[str, object], words: str) -> None:
     base = {"b": (0.01,), "a": (1.0, -1.0), "delay": 1, "ts": 1e-3} | kwargs

@@ -1,6 +1,6 @@
-"""The handover after a switch (laws/common.py: HandoverPlan, CommandBlend; ISMC's own start).
+"""The handover after a switch (laws/handover.py: HandoverPlan, CommandBlend; ISMC's own start).
 
-Issue 3's acceptance: switching laws mid-contour never makes the command change by more than
+The switching acceptance: switching laws mid-contour never makes the command change by more than
 the new law's own change from one sample to the next in steady state, at every sample of the
 handover. The references are runs of each law on the same contour without switching
 (closed_loop.simulate), the analytic steady command change of a circle, scipy.signal.lfilter,
@@ -17,20 +17,19 @@ from law_harness import steady as cruise_mask
 from scipy.signal import lfilter, lfiltic
 
 from cnc_axis_control.closed_loop import ClosedLoopRun, Switch, simulate
-from cnc_axis_control.laws import common
+from cnc_axis_control.laws import handover
 from cnc_axis_control.laws.base import AxisController, AxisSample, Handover
-from cnc_axis_control.laws.common import (
-    RATE_FLOOR,
-    CommandBlend,
-    HandoverPlan,
-    plant_inverse_coefficients,
-)
 from cnc_axis_control.laws.feedforward import closed_loop_magnitude
+from cnc_axis_control.laws.handover import CommandBlend, HandoverPlan
+from cnc_axis_control.laws.parameters import HandoverSettings
+from cnc_axis_control.laws.preview import limited_jerk, starting_jerk
+from cnc_axis_control.laws.series import plant_inverse_coefficients, trimmed
 from cnc_axis_control.registry import LAWS, build_law
 from cnc_interpolator.standard_parts import circle_program, line_program
 from cnc_interpolator.trajectory import sample_program
 
 NAMES = list(LAWS)
+FLOOR = HandoverSettings().rate_floor  # V/s: the default handover.rate_floor
 AXES = sorted(MODELS)
 RADIUS, FEED = 10.0, 1000.0  # mm, mm/min: the graph test's circle
 OMEGA = FEED / 60.0 / RADIUS  # rad/s
@@ -102,11 +101,11 @@ def test_plant_inverse_series_matches_the_frequency_response(axis: str) -> None:
 @pytest.mark.parametrize("axis", AXES)
 def test_final_value_of_the_handover_model_matches_lfilter(axis: str) -> None:
     model = MODELS[axis]
-    plan = HandoverPlan(model, floor=RATE_FLOOR.default, max_time=1.0)
+    plan = HandoverPlan(model, floor=FLOOR, max_time=1.0)
     rng = np.random.default_rng(3)
     p_past, w_past = rng.normal(size=len(model.a) - 1), rng.normal(size=plan.memory)
-    f_p, f_w = common._final_value_weights(model, len(p_past), len(w_past))
-    b = np.concatenate((np.zeros(model.delay), common.trimmed(model.b)))
+    f_p, f_w = handover._final_value_weights(model, len(p_past), len(w_past))
+    b = np.concatenate((np.zeros(model.delay), trimmed(model.b)))
     zi = lfiltic(b, model.a, p_past, w_past)
     tail, _ = lfilter(b, model.a, np.zeros(20000), zi=zi)  # A p = q^-d B w with w = 0
     assert float(f_p @ p_past + f_w @ w_past) == pytest.approx(tail[-1], rel=1e-9, abs=1e-12)
@@ -117,17 +116,17 @@ def test_limited_jerk_is_the_jerk_on_a_circle_and_zero_at_a_profile_corner() -> 
     acceleration = -RADIUS * OMEGA**2 * np.cos(OMEGA * t + 0.3)
     exact = RADIUS * OMEGA**3 * np.sin(OMEGA * t[1:-1] + 0.3)  # the analytic derivative
     # A one-sided difference errs by at most T/2 times the snap R w^4.
-    np.testing.assert_allclose(common.limited_jerk(acceleration, TS), exact,
+    np.testing.assert_allclose(limited_jerk(acceleration, TS), exact,
                                atol=RADIUS * OMEGA**4 * TS)
     corner = np.array([0.0, 0.0, 1000.0, 1000.0, 1000.0])  # mm/s^2: a trapezoid's start
-    np.testing.assert_array_equal(common.limited_jerk(corner, TS), 0.0)
-    assert common.starting_jerk(corner[1:], TS) == 0.0
+    np.testing.assert_array_equal(limited_jerk(corner, TS), 0.0)
+    assert starting_jerk(corner[1:], TS) == 0.0
 
 
 @pytest.mark.parametrize("axis", AXES)
 def test_bound_is_the_steady_command_change_of_the_contour(axis: str) -> None:
     model = MODELS[axis]
-    plan = HandoverPlan(model, floor=RATE_FLOOR.default, max_time=1.0)
+    plan = HandoverPlan(model, floor=FLOOR, max_time=1.0)
     window = np.concatenate([REFERENCE, np.repeat(REFERENCE[:, -1:], PREVIEW, axis=1)], axis=1)
     i = AXES.index(axis)
     expected = TS * RADIUS * OMEGA**2 / model.velocity_gain  # V per sample, at every point
@@ -136,7 +135,7 @@ def test_bound_is_the_steady_command_change_of_the_contour(axis: str) -> None:
         sample = AxisSample(int(k), 0.0, part[0], part[1], part[2])
         # Never above it; below by at most the first-order error w T of the limited jerk.
         assert expected * (1.0 - OMEGA * TS) <= plan.bound(sample) <= expected * (1.0 + 1e-9)
-    assert plan.bound(_sample(0, 0.0)) == pytest.approx(RATE_FLOOR.default * TS)  # cruise
+    assert plan.bound(_sample(0, 0.0)) == pytest.approx(FLOOR * TS)  # cruise
 
 
 # ----------------------------------------------------------------------------- the blend
@@ -171,7 +170,7 @@ def test_a_gain_change_takes_effect_at_once(name: str) -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_handover_time_zero_switches_without_blending(name: str) -> None:
-    law = build_law(name, context("x", **{common.BLEND_TIME.name: 0.0}))
+    law = build_law(name, context("x", **{"handover.blend_time": 0.0}))
     fresh = build_law(name, context("x"))
     law.handover(Handover(k=99, last_command=0.5, last_error=0.1, last_measured=1.0))
     fresh.handover(Handover())
@@ -231,5 +230,5 @@ def test_handover_on_a_line_in_cruise_runs_at_the_floor() -> None:
                    switches=tuple(Switch(k, a, law) for a, law in target.items()))
     steps = np.abs(np.diff(run.command[k - 1 :], axis=0))
     elapsed = max(_plan(law).elapsed for law in target.values())
-    assert steps[: elapsed + 1].max() <= RATE_FLOOR.default * TS * (1.0 + 1e-9)
+    assert steps[: elapsed + 1].max() <= FLOOR * TS * (1.0 + 1e-9)
     assert elapsed < 0.5 / TS

@@ -12,16 +12,16 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws import feedforward, ismc, stiction, tseec, zpetc
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext
-from cnc_axis_control.laws.common import (
-    BLEND_TIME,
-    HANDOVER,
+from cnc_axis_control.laws.handover import HANDOVER
+from cnc_axis_control.laws.p import KP
+from cnc_axis_control.laws.parameters import LawSettings
+from cnc_axis_control.laws.preview import gaussian_taps
+from cnc_axis_control.laws.series import (
     closed_loop,
     error_coefficients,
-    gaussian_taps,
     inverse_coefficients,
     radial_curvature,
 )
-from cnc_axis_control.laws.p import KP
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import LAWS
 
@@ -158,7 +158,7 @@ def test_diophantine_identity(axis: str) -> None:
 def test_default_ki_keeps_the_sliding_loop_stable_for_gain_errors(delay: int,
                                                                   gamma: float) -> None:
     # ismc docstring, eq. (5): z^d - (1 - ki) z^(d-1) + ki (gamma - 1) = 0.
-    ki = float(ismc.KI.default)
+    ki = LawSettings().ismc.ki
     poly = np.zeros(delay + 1)
     poly[0], poly[1] = 1.0, -(1.0 - ki)
     poly[delay] += ki * (gamma - 1.0)
@@ -193,7 +193,7 @@ def test_next_reversal(velocity: list[float], direction: float,
 
 
 def test_stiction_switched_in_mid_motion_sends_no_start_pulse() -> None:
-    law = laws("stiction", **{BLEND_TIME.name: 0.0})["x"]
+    law = laws("stiction", **{"handover.blend_time": 0.0})["x"]
     law.handover(Handover(k=99, last_command=0.5, last_error=0.1, last_measured=1.0))
     velocity = np.full(21, 10.0)
     for k in range(100, 130):

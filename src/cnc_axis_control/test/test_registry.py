@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 from cnc_axis_control.errors import ControllerError
+from cnc_axis_control.model import AxisModel
 from cnc_axis_control.reference_buffer import ReferenceBuffer
 from cnc_axis_control.registry import LAWS, build_law, law_params, switch_problem
 from cnc_axis_control.settings import context_from_values, node_specs
-from cnc_common.table_a2 import TABLE_A2
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
+from cnc_common.transfer_function import MODEL_PARAMETERS, PARAM_B, TransferFunction
 
 
 def _values(**overrides: object) -> dict[str, object]:
@@ -16,8 +18,18 @@ def _values(**overrides: object) -> dict[str, object]:
 
 
 def _with_model(axis: str = "x", **overrides: object) -> dict[str, object]:
-    return _values(**{"model.b": list(TABLE_A2[axis]["b"]), "model.a": list(TABLE_A2[axis]["a"]),
-                      "model.delay": 3, **overrides})
+    model = TransferFunction(TABLE_A2[axis]["b"], TABLE_A2[axis]["a"], TABLE_A2_DELAY,
+                             TABLE_A2_TS)
+    return _values(**model.to_parameters(), **overrides)
+
+
+def test_the_node_declares_the_model_under_the_contract_names() -> None:
+    specs = node_specs()
+    assert set(MODEL_PARAMETERS) <= set(specs)
+    model = AxisModel.from_lists(TABLE_A2["y"]["b"], TABLE_A2["y"]["a"], TABLE_A2_DELAY,
+                                 TABLE_A2_TS)
+    context = context_from_values(_values(**model.tf.to_parameters()))
+    assert context.model == model
 
 
 def test_unknown_law_lists_the_valid_names() -> None:
@@ -42,7 +54,7 @@ def test_unstable_gain_is_refused_with_the_limit() -> None:
 
 def test_half_a_model_is_refused() -> None:
     with pytest.raises(ControllerError, match="must be set together"):
-        context_from_values(_values(**{"model.b": [0.01]}))
+        context_from_values(_values(**{PARAM_B: [0.01]}))
 
 
 def test_every_parameter_is_documented_with_unit_and_range() -> None:

@@ -8,7 +8,7 @@ import pytest
 from law_harness import KP, MODELS, PREVIEW, TS, laws, linear_machine, run
 
 from cnc_axis_control.laws.base import AxisSample, Handover
-from cnc_axis_control.laws.common import BLEND_TIME, error_coefficients
+from cnc_axis_control.laws.series import error_coefficients
 from cnc_axis_control.laws.stiction import LoopGainEstimate
 from cnc_interpolator.standard_parts import circle_program
 
@@ -80,7 +80,7 @@ def _pulse(*, stuck: bool = False, start: float = 3.0) -> tuple[np.ndarray, np.n
     The axis follows the frictionless P loop exactly (y = r - e^ of the model, so the loop-gain
     estimate stays at 1), or, with ``stuck``, holds still from the reference reversal on.
     """
-    law = laws("stiction", **TORQUE_STEP, **{BLEND_TIME.name: 0.0})["x"]
+    law = laws("stiction", **TORQUE_STEP, **{"handover.blend_time": 0.0})["x"]
     if start:
         law.handover(Handover())  # taken as moving already: no start pulse, only the reversal's
     eps1, eps2 = _model_eps("x")

@@ -6,12 +6,13 @@ This is the only shared module that imports rclpy; the pure contract is
 
 from __future__ import annotations
 
+import difflib
 import os
+import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import rclpy
 from rcl_interfaces.msg import (
@@ -20,7 +21,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -29,7 +29,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
+from cnc_common.faults import record_fault
 from cnc_common.interface import JOINT_STATES_TOPIC, ParamSpec, check_in_range
+from cnc_common.realtime import apply_options, from_environment
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Mapping, Sequence
+
+    from rclpy.context import Context
 
 __all__ = [
     "ACK_TIMEOUT",
@@ -38,10 +45,12 @@ __all__ = [
     "REFERENCE_QOS",
     "STREAM_QOS",
     "GraphNode",
+    "check_overrides_declared",
     "declare_specs",
     "make_executor",
     "parameter_values",
     "run_nodes",
+    "undeclared_overrides",
 ]
 
 # How long tearing a finished node down may take before the process exits regardless.
@@ -154,6 +163,37 @@ def range_check(
     return None
 
 
+def undeclared_overrides(overrides: Iterable[str], declared: Iterable[str]) -> str | None:
+    """Return the error naming start-up overrides (``-p``, params file) no spec declares.
+
+    ROS keeps such overrides silently (a typo like ``min_subscriber:=4`` would surface much
+    later as another fault); the runner refuses them instead. Close matches are suggested.
+    """
+    known = sorted(set(declared))
+    unknown = sorted(set(overrides) - set(known))
+    if not unknown:
+        return None
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1)
+        parts.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+    return (f"undeclared parameter override(s) {', '.join(parts)}: the node declares no such "
+            "parameter (see its declaration table or `cnc param list`)")
+
+
+def check_overrides_declared(node: Node) -> None:
+    """Refuse the node's start-up overrides that it has not declared (after its constructor).
+
+    Raises:
+        ValueError: names every undeclared override.
+    """
+    # rclpy keeps the command line's and params files' values for this node in
+    # _parameter_overrides (no public accessor); declared ones are in _parameters.
+    reason = undeclared_overrides(node._parameter_overrides, node._parameters)
+    if reason is not None:
+        raise ValueError(f"{node.get_name()}: {reason}")
+
+
 class GraphNode(Node):
     """A node of the contouring graph: it can finish (cleanly or with a fault) on its own.
 
@@ -193,11 +233,24 @@ class GraphNode(Node):
                         f"after sample {k}")
 
     def finish(self, fault: str | None = None) -> None:
-        """Mark the node finished, with ``fault`` describing a failure (None: clean end)."""
+        """Mark the node finished, with ``fault`` describing a failure (None: clean end).
+
+        A fault also goes to the run's fault log (:mod:`cnc_common.faults`).
+        """
         if not self.finished.done():
             if fault is not None:
                 self.get_logger().error(fault)
+                record_fault(fault)
             self.finished.set_result(fault)
+
+    def interrupted(self, reason: str) -> None:
+        """Called by the runner when the run ends before this node finished; default: nothing.
+
+        The context is shut down by then: keep what the node has (files), publish nothing.
+
+        Args:
+            reason: Why the run ended (another node's fault in this process, or a signal).
+        """
 
 
 def make_executor(
@@ -241,6 +294,10 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: list[str] | No
     code = 1
     try:
         nodes = [factory() for factory in factories]
+        for node in nodes:
+            check_overrides_declared(node)
+        apply_options(from_environment(), [n.get_name() for n in nodes],
+                      nodes[0].get_logger().info)
         code = spin_until_finished(make_executor(), nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
@@ -248,11 +305,45 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: list[str] | No
         print(f"error: {error}", file=sys.stderr)
         code = 2
     finally:
+        _interrupt_unfinished(nodes, code)
         _exit_if_teardown_hangs(code)
         for node in nodes:
             node.destroy_node()
         try_shutdown()
     return code
+
+
+def _interrupt_unfinished(nodes: Sequence[GraphNode], code: int) -> None:
+    """Let every node that has not finished keep what it has (:meth:`GraphNode.interrupted`).
+
+    SIGINT and SIGTERM are ignored meanwhile: the launcher's next signal (it escalates every
+    0.4 s after a fault) must not cut the files short; SIGKILL still ends a hung process.
+    Afterwards they take their default actions again.
+    """
+    unfinished = [n for n in nodes if not n.finished.done()]
+    if not unfinished:
+        return
+    faults = [n.finished.result() for n in nodes if n.finished.done()]
+    reason = next((f for f in faults if f is not None),
+                  "stopped by a signal before the end of the run" if code == 130
+                  else f"the process ended with exit code {code} before the end of the run")
+    _set_stop_signals(signal.SIG_IGN, signal.SIG_IGN)
+    for node in unfinished:
+        try:
+            node.interrupted(reason)
+        except Exception as error:  # one failure must not stop the others keeping theirs
+            print(f"error: {node.get_name()}: keeping what it has failed: {error!r}",
+                  file=sys.stderr, flush=True)
+    _set_stop_signals(signal.default_int_handler, signal.SIG_DFL)
+
+
+def _set_stop_signals(on_int: Any, on_term: Any) -> None:
+    """Set the SIGINT and SIGTERM handlers (only the main thread may; elsewhere: nothing)."""
+    try:
+        signal.signal(signal.SIGINT, on_int)
+        signal.signal(signal.SIGTERM, on_term)
+    except ValueError:
+        pass
 
 
 def _exit_if_teardown_hangs(code: int, *, seconds: float = TEARDOWN_TIMEOUT_S) -> None:

@@ -8,6 +8,12 @@ contouring accuracy in CNC machines", NUS 2008) after Landau & Karimi (Automatic
 * :mod:`.paa` -- parameter adaptation algorithm and gain profiles (A-8 ... A-11);
 * :mod:`.cloe` -- CLOE, F-CLOE, AF-CLOE, X-CLOE and the LS (ARX) reference (A.3);
 * :mod:`.validation` -- closed-loop uncorrelation test, R(0), R_N(i) (A.5);
+* :mod:`.cloe_kernel` -- the compiled (numba) per-sample loop of the CLOE family;
+* :mod:`.output_error` -- the direct output-error model: Cramér-Rao bound, ML refinement;
+* :mod:`.uncertainty` -- covariance, ± 3σ and the frequency-response band of a model;
+* :mod:`.planner` -- the shortest experiment that reaches a requested accuracy;
+* :mod:`.robustness` -- whether a model's band keeps the model-based laws stable;
+* :mod:`.session` -- the identification run as a pure state machine (the node's logic);
 * :mod:`.identify` -- method ranking, delay search, :func:`identify_axis` (A.6);
 * :mod:`.model` -- :class:`DiscreteModel`, :class:`RSTController`;
 * :mod:`.experiment` -- closed-loop simulation and experiment safety checks;

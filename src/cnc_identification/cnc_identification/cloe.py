@@ -83,24 +83,27 @@ parameters, 7 µs for F-CLOE, 9 µs for AF-CLOE; 22-35 ms per 4000-sample pass);
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from operator import mul
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import cloe_kernel
 from .errors import (
     ConfigurationError,
     DataTooShortError,
     PredictorDivergedError,
     UnstableEstimateError,
 )
-from . import cloe_kernel
 from .paa import AdaptationGain, GainProfile, GainSchedule, update_gain
 from .polynomials import FloatArray, closed_loop_polynomial, max_root_magnitude
-from .preprocess import IdentificationData
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from .preprocess import IdentificationData
 
 #: Minimum number of samples per estimated parameter.
 MIN_SAMPLES_PER_PARAMETER = 50
@@ -430,14 +433,15 @@ def _run_pass_compiled(
     m_tail = (np.zeros((0, 0)) if filt.m_tail is None
               else np.ascontiguousarray(filt.m_tail, dtype=np.float64))
     status, value = cloe_kernel.run_pass(
-        _floats(data.z), _floats(data.v), _floats(data.controller.r),
-        _floats(data.controller.s[1:]), float(data.controller.s[0]),
-        (regs.k_first, layout.n_a, layout.delay, layout.n_h),
+        (_floats(data.z), _floats(data.v)),
+        (_floats(data.controller.r), _floats(data.controller.s[1:]),
+         float(data.controller.s[0])),
+        (regs.k_first, layout.n_a, layout.delay, layout.n_h, layout.n_b),
         (_floats(regs.ny), _floats(regs.uh), _floats(regs.eh), _floats(regs.nyf),
          _floats(regs.ufh)),
         (filt.mode, _floats(filt.num), _floats(filt.p_tail), float(filt.p0),
          _floats(filt.pc_tail), m_tail),
-        _schedule_tuple(gain, layout.n), th, fm, prediction, float(limit))
+        _schedule_tuple(gain, layout.n), (th, fm, prediction), float(limit))
     if status != cloe_kernel.OK:
         raise PredictorDivergedError("closed-loop predictor output |z_hat|", value,
                                      limit, hint=f"at sample {status}")
@@ -596,7 +600,7 @@ def estimate(
     if not reset_factor > 0.0:
         raise ConfigurationError("gain reset factor kappa", reset_factor, "> 0")
     policy = GainReset(reset)
-    engine = Kernel(kernel)
+    engine = _kernel(kernel)
     settings = AdaptationGain() if gain is None else gain
     theta = _initial_theta(initial, layout)
     limit = DIVERGENCE_FACTOR * max(float(np.max(np.abs(data.z))), 1e-300)
@@ -633,6 +637,15 @@ def _pass_filter(
     if meth is Method.AFCLOE:
         return _adaptive_filter(theta, layout, data)
     return _Filter(mode=0)
+
+
+def _kernel(kernel: Kernel | str) -> Kernel:
+    """Parse a kernel name."""
+    try:
+        return Kernel(str(kernel))
+    except ValueError:
+        raise ConfigurationError("kernel", str(kernel), ", ".join(k.value for k in Kernel),
+                                 relation="is not one of") from None
 
 
 def _identity(n: int, value: float) -> FloatArray:

@@ -27,10 +27,13 @@ about 0.3 s, and one compilation of this loop (a few seconds) per machine, cache
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numba
 import numpy as np
 
-from .polynomials import FloatArray
+if TYPE_CHECKING:
+    from .polynomials import FloatArray
 
 #: Status of :func:`run_pass` when the predictor stayed within its limit.
 OK = -1
@@ -50,7 +53,7 @@ def _numpy_sum(values: FloatArray) -> float:  # pragma: no cover - compiled
         res = 0.0
         for i in range(n):
             res += values[i]
-        return res
+        return float(res)
     r = values[:8].copy()
     i = 8
     while i < n - n % 8:
@@ -61,7 +64,7 @@ def _numpy_sum(values: FloatArray) -> float:  # pragma: no cover - compiled
     while i < n:
         res += values[i]
         i += 1
-    return res
+    return float(res)
 
 
 @numba.njit(cache=True)
@@ -83,110 +86,150 @@ def _shift_in(register: FloatArray, value: float) -> None:  # pragma: no cover -
 
 
 @numba.njit(cache=True)
-def run_pass(  # noqa: PLR0913, PLR0915, C901 - the hot loop, kept in one piece
-    z: FloatArray, v: FloatArray, rc: FloatArray, s_tail: FloatArray, s0: float,
-    layout: tuple[int, int, int, int], registers: tuple[FloatArray, FloatArray,
-                                                        FloatArray, FloatArray, FloatArray],
+def _assemble(
+    phi: FloatArray, obs: FloatArray, layout: tuple[int, int, int, int, int],
+    registers: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], mode: int,
+) -> None:  # pragma: no cover - compiled
+    r"""Regressor :math:`\phi(k)` (A-13, A-26) and observation :math:`\Phi(k)` (A-11/17/19)."""
+    _, n_a, d, n_h, n_b = layout
+    ny, uh, eh, nyf, ufh = registers
+    n_plant = n_a + n_b + 1
+    for i in range(n_a):
+        phi[i] = ny[i]
+    for i in range(n_b + 1):
+        phi[n_a + i] = uh[d - 1 + i]
+    for i in range(n_h):
+        phi[n_plant + i] = eh[i]
+    if mode:
+        for i in range(n_a):
+            obs[i] = nyf[i]
+        for i in range(n_b + 1):
+            obs[n_a + i] = ufh[d - 1 + i]
+    else:
+        obs[:] = phi
+
+
+@numba.njit(cache=True)
+def _gain_factors(
+    fm: FloatArray, g: FloatArray, gphi: float, schedule: tuple[int, float, float],
+    state: FloatArray,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    r"""``(c, l)`` of eq. A-9, as :meth:`.paa.GainSchedule.coefficients`.
+
+    ``state`` holds :math:`\lambda_1(k)` and the constant-trace flag, advanced in place.
+    """
+    profile, lam0, target = schedule
+    if profile == PROFILE_DECREASING:
+        return 1.0 / (1.0 + gphi), 1.0
+    if profile == PROFILE_CONSTANT_TRACE:
+        gg = np.dot(g, g)
+        c = 1.0 / (1.0 + gphi)
+        reduced = _numpy_sum(np.diag(fm).copy()) - c * gg
+        if state[1] or reduced <= target:
+            state[1] = 1.0
+            return c, target / reduced
+        return c, 1.0
+    lam = state[0]
+    if profile == PROFILE_VARIABLE_FORGETTING:
+        state[0] = lam0 * lam + 1.0 - lam0
+    return 1.0 / (lam + gphi), 1.0 / lam
+
+
+@numba.njit(cache=True)
+def _update_gain(
+    fm: FloatArray, g: FloatArray, c: float, scale: float
+) -> None:  # pragma: no cover - compiled
+    r""":math:`F \leftarrow l\,[F - c\, g g^T]` in place (eq. A-9, :func:`.paa.update_gain`)."""
+    gc = g * c
+    n = g.size
+    for i in range(n):
+        for j in range(n):
+            fm[i, j] = fm[i, j] - g[i] * gc[j]
+    if scale != 1.0:
+        for i in range(n):
+            for j in range(n):
+                fm[i, j] = fm[i, j] * scale
+
+
+@numba.njit(cache=True)
+def _advance(
+    registers: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    controller: tuple[FloatArray, FloatArray, float], filt: tuple[FloatArray, FloatArray, float],
+    inputs: tuple[float, float, float], n_h: int,
+) -> None:  # pragma: no cover - compiled
+    r"""Shift :math:`\hat z(k+1)` into the registers; controller (A-5), A-27, the filter.
+
+    ``inputs`` is (v(k+1), z(k+1), :math:`\hat z(k+1)`); ``filt`` is (num, P_hat tail,
+    :math:`p_0`) of this sample (an empty num: no filter).
+    """
+    ny, uh, eh, nyf, ufh = registers
+    rc, s_tail, s0 = controller
+    v_next, z_next, z_hat = inputs
+    _shift_in(ny, -z_hat)
+    _shift_in(uh, (v_next + _dot_short(rc, ny, min(rc.size, ny.size))
+                   - _dot_short(s_tail, uh, min(s_tail.size, uh.size))) / s0)
+    if n_h:
+        _shift_in(eh, (z_next - z_hat - _dot_short(s_tail, eh, min(s_tail.size, eh.size)))
+                  / s0)
+    num, p_tail, p0 = filt
+    if num.size:
+        lp = p_tail.size
+        _shift_in(nyf, (_dot_short(num, ny, min(num.size, ny.size))
+                        - _dot_short(p_tail, nyf, min(lp, nyf.size))) / p0)
+        _shift_in(ufh, (_dot_short(num, uh, min(num.size, uh.size))
+                        - _dot_short(p_tail, ufh, min(lp, ufh.size))) / p0)
+
+
+@numba.njit(cache=True)
+def run_pass(  # noqa: PLR0917 - numba compiles positional arguments only
+    signals: tuple[FloatArray, FloatArray], controller: tuple[FloatArray, FloatArray, float],
+    layout: tuple[int, int, int, int, int],
+    registers: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
     filt: tuple[int, FloatArray, FloatArray, float, FloatArray, FloatArray],
     schedule: tuple[int, float, float, float],
-    th: FloatArray, fm: FloatArray, prediction: FloatArray, limit: float,
+    estimate: tuple[FloatArray, FloatArray, FloatArray], limit: float,
 ) -> tuple[int, float]:  # pragma: no cover - compiled
-    r"""One sweep of the closed-loop predictor + PAA; ``th``, ``fm``, registers in place.
+    r"""One sweep of the closed-loop predictor + PAA; estimate and registers in place.
 
     Args:
-        z: Identification-domain output z(k).
-        v: Excitation v(k) = T r(k) of the equivalent loop.
-        rc: Coefficients of R'.
-        s_tail: :math:`s_1 \dots` of S'.
-        s0: :math:`s_0`.
-        layout: (k_first, nA, d, nH) and, implicitly, u_end = d + nB from the registers.
+        signals: Identification-domain output z(k) and excitation v(k) = T r(k).
+        controller: (R', :math:`s_1 \dots` of S', :math:`s_0`) of the equivalent loop.
+        layout: (k_first, nA, d, nH, nB).
         registers: (ny, uh, eh, nyf, ufh) shift registers (most recent first).
         filt: (mode, num, p_tail, p0, pc_tail, m_tail) of the observation filter.
         schedule: (profile code, lambda0, lambda1(0), constant-trace target).
-        th: :math:`\hat\theta`, updated in place.
-        fm: Gain matrix F, updated in place.
-        prediction: :math:`\hat z` (pre-filled with z), written from ``k_first`` on.
+        estimate: (:math:`\hat\theta`, F, :math:`\hat z`), updated in place; the
+            prediction comes pre-filled with z and is written from ``k_first`` on.
         limit: Divergence limit on :math:`|\hat z|`.
 
     Returns:
         (status, value): ``(OK, 0)``, or the sample index and :math:`|\hat z|` where the
         predictor left its limit.
     """
-    k_first, n_a, d, n_h = layout
-    ny, uh, eh, nyf, ufh = registers
+    z, v = signals
+    th, fm, prediction = estimate
     mode, num, p_tail, p0, pc_tail, m_tail = filt
-    profile, lam0, lam1, target = schedule
-    n_plant = th.size - n_h
-    u_end = d + n_plant - n_a - 1
     n = th.size
-    phi = np.empty(n)
-    obs = np.empty(n)
-    reached = False
-    for k in range(k_first - 1, z.size - 1):
-        for i in range(n_a):
-            phi[i] = ny[i]
-        for i in range(u_end - d + 1):
-            phi[n_a + i] = uh[d - 1 + i]
-        for i in range(n_h):
-            phi[n_plant + i] = eh[i]
-        if mode:
-            for i in range(n_a):
-                obs[i] = nyf[i]
-            for i in range(u_end - d + 1):
-                obs[n_a + i] = ufh[d - 1 + i]
-        else:
-            obs[:] = phi
-        z_next = z[k + 1]
-        z_prior = _dot_short(th, phi, n)
+    phi, obs = np.empty(n), np.empty(n)
+    state = np.array([schedule[2], 0.0])
+    factors = (schedule[0], schedule[1], schedule[3])
+    no_filter = np.zeros(0)
+    for k in range(layout[0] - 1, z.size - 1):
+        _assemble(phi, obs, layout, registers, mode)
+        z_prior = _dot_short(th, phi, n)  # a priori output, eq. A-3
         g = np.dot(fm, obs)
         gphi = np.dot(g, obs)
-        e_post = (z_next - z_prior) / (1.0 + gphi)
+        e_post = (z[k + 1] - z_prior) / (1.0 + gphi)  # eqs. A-6, A-10
         for i in range(n):
-            th[i] = th[i] + g[i] * e_post
-        scale = 1.0
-        if profile == PROFILE_DECREASING:
-            c = 1.0 / (1.0 + gphi)
-        elif profile == PROFILE_CONSTANT_TRACE:
-            gg = np.dot(g, g)
-            trace = _numpy_sum(np.diag(fm).copy())
-            c = 1.0 / (1.0 + gphi)
-            reduced = trace - c * gg
-            if reached or reduced <= target:
-                reached = True
-                scale = target / reduced
-        else:
-            lam = lam1
-            if profile == PROFILE_VARIABLE_FORGETTING:
-                lam1 = lam0 * lam + 1.0 - lam0
-            c = 1.0 / (lam + gphi)
-            scale = 1.0 / lam
-        gc = g * c
-        for i in range(n):
-            for j in range(n):
-                fm[i, j] = fm[i, j] - g[i] * gc[j]
-        if scale != 1.0:
-            for i in range(n):
-                for j in range(n):
-                    fm[i, j] = fm[i, j] * scale
-        z_hat = z_prior + e_post * (_dot_short(g, phi, n) if mode else gphi)
+            th[i] = th[i] + g[i] * e_post  # eq. A-8
+        c, scale = _gain_factors(fm, g, gphi, factors, state)
+        _update_gain(fm, g, c, scale)
+        z_hat = z_prior + e_post * (_dot_short(g, phi, n) if mode else gphi)  # eq. A-4
         if not abs(z_hat) < limit:
             return k + 1, abs(z_hat)
         prediction[k + 1] = z_hat
-        _shift_in(ny, -z_hat)
-        u_new = (v[k + 1] + _dot_short(rc, ny, min(rc.size, ny.size))
-                 - _dot_short(s_tail, uh, min(s_tail.size, uh.size))) / s0
-        _shift_in(uh, u_new)
-        if n_h:
-            e_new = (z_next - z_hat - _dot_short(s_tail, eh, min(s_tail.size, eh.size))) / s0
-            _shift_in(eh, e_new)
-        if mode:
-            if mode == 2:  # AF-CLOE: P_hat(k) = P_c + M theta(k), eq. A-18
-                p_tail = pc_tail + np.dot(m_tail, th)
-            lp = p_tail.size
-            f_new = (_dot_short(num, ny, min(num.size, ny.size))
-                     - _dot_short(p_tail, nyf, min(lp, nyf.size))) / p0
-            _shift_in(nyf, f_new)
-            f_new = (_dot_short(num, uh, min(num.size, uh.size))
-                     - _dot_short(p_tail, ufh, min(lp, ufh.size))) / p0
-            _shift_in(ufh, f_new)
+        if mode == 2:  # AF-CLOE: P_hat(k) = P_c + M theta(k), eq. A-18
+            p_tail = pc_tail + np.dot(m_tail, th)
+        _advance(registers, controller, (num if mode else no_filter, p_tail, p0),
+                 (v[k + 1], z[k + 1], z_hat), layout[3])
     return OK, 0.0

@@ -9,9 +9,8 @@ bad request before it starts the graph.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cnc_common.errors import ConfigError
 from cnc_common.interface import ParamSpec
@@ -20,6 +19,9 @@ from cnc_common.table_a2 import TABLE_A2_TS
 from .cloe import Method
 from .experiment import SafetyLimits
 from .plan import ExperimentSettings
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
 
 __all__ = ["SPECS", "EstimationSettings", "defaults", "settings_from_values"]
 
@@ -65,6 +67,12 @@ SPECS = [
               "Methods compared (Table A.1).", read_only=True),
     ParamSpec("estimate.passes", 12, "Maximum passes over the data per method.", "", 1, 1000,
               read_only=True),
+    ParamSpec("estimate.refine", False, "Finish each model with the output-error "
+              "(maximum-likelihood) refinement, which reaches the Cramer-Rao bound; false "
+              "keeps the CLOE-family model of the thesis's procedure.", read_only=True),
+    ParamSpec("push_check", True, "Refuse to push a model whose 3-sigma band contains a "
+              "model that makes the P loop of a model-based law (matched loop gain 100/s) "
+              "unstable.", read_only=True),
     ParamSpec("push", False, "Push each model into the running axis node (model.b, model.a, "
               "model.delay in one atomic call) before the run ends.", read_only=True),
     ParamSpec("push_node", "axis_{axis}", "Name of the node a model is pushed into "
@@ -99,6 +107,7 @@ class EstimationSettings:
     delays: tuple[int, ...]
     methods: tuple[str, ...]
     passes: int
+    refine: bool = False
 
 
 def settings_from_values(values: Mapping[str, Any]) -> tuple[ExperimentSettings,
@@ -128,5 +137,6 @@ def settings_from_values(values: Mapping[str, Any]) -> tuple[ExperimentSettings,
         raise ConfigError(f"estimate.delay_max={high} is below estimate.delay_min={low}")
     estimation = EstimationSettings((int(values["estimate.na"]), int(values["estimate.nb"])),
                                     tuple(range(low, high + 1)), tuple(names),
-                                    int(values["estimate.passes"]))
+                                    int(values["estimate.passes"]),
+                                    bool(values.get("estimate.refine", False)))
     return experiment, estimation

@@ -24,20 +24,39 @@ Pipeline (sections A.4, A.3, A.5, A.6):
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from .cloe import ALL_METHODS, Estimate, GainReset, Method, check_structure, estimate
-from .errors import ConfigurationError, IdentificationError, UnstableEstimateError
+from .cloe import (
+    ALL_METHODS,
+    Estimate,
+    GainReset,
+    Kernel,
+    Method,
+    check_structure,
+    estimate,
+)
+from .errors import (
+    ConfigurationError,
+    IdentificationError,
+    PredictorDivergedError,
+    UnstableEstimateError,
+)
 from .model import DiscreteModel, RSTController
+from .output_error import output_error_covariance, refine_output_error
 from .paa import AdaptationGain
 from .polynomials import as_tuple
 from .preprocess import MIN_QUANTIZATION_STEPS, IdentificationData, postprocess, preprocess
+from .uncertainty import ModelUncertainty, uncertainty_from_fit
 from .validation import BETA_97, ValidationResult, validate
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable, Sequence
+
+    from numpy.typing import ArrayLike
 
 #: gamma of the negligible-leading-coefficient rule of the delay selection.
 NEGLIGIBLE_LEADING = 0.15
@@ -58,6 +77,10 @@ class EstimationOptions:
         require_stable: Reject estimates with an unstable :math:`A_1`.
         min_samples_per_parameter: Data-length requirement.
         beta: Confidence coefficient of the validation test.
+        kernel: Per-sample loop of the estimators ("compiled" or the "python" reference).
+        refine: Finish the selected model with the output-error (maximum-likelihood)
+            Gauss-Newton refinement of :mod:`.output_error`, which reaches the Cramér-Rao
+            bound (off: the CLOE-family model as selected, the thesis's procedure).
     """
 
     orders: tuple[int, int] = (2, 2)
@@ -70,6 +93,8 @@ class EstimationOptions:
     require_stable: bool = True
     min_samples_per_parameter: int = 50
     beta: float = BETA_97
+    kernel: Kernel = Kernel.COMPILED
+    refine: bool = False
 
 
 @dataclass(frozen=True)
@@ -145,6 +170,7 @@ class IdentificationResult:
         delay_selection: The delay search.
         alpha: Scaling factor alpha of pre-processing [V/mm].
         n_samples: Samples used (after alignment).
+        uncertainty: Covariance of the model's coefficients (:mod:`.uncertainty`).
     """
 
     model: DiscreteModel
@@ -154,6 +180,7 @@ class IdentificationResult:
     alpha: float
     n_samples: int
     data: IdentificationData | None = field(default=None, compare=False, repr=False)
+    uncertainty: ModelUncertainty | None = field(default=None, compare=False, repr=False)
 
     def ranking(self, delay: int | None = None) -> list[CandidateResult]:
         """Candidates of one delay (the selected one by default), best first."""
@@ -214,16 +241,42 @@ def run_candidate(
     opts = EstimationOptions() if options is None else options
     name = str(Method(method))
     try:
-        est = estimate(data, name, orders=opts.orders, delay=delay, gain=opts.gain,
-                       passes=opts.passes, tolerance=opts.tolerance, reset=opts.reset,
-                       reset_factor=opts.reset_factor,
-                       noise_order=opts.noise_order,
-                       require_stable=opts.require_stable,
-                       min_samples_per_parameter=opts.min_samples_per_parameter)
+        est = _estimate_with_retry(data, name, delay=delay, options=opts)
         val = validate(data, a1=est.a1, b1=est.b1, delay=delay, beta=opts.beta)
-    except UnstableEstimateError as exc:
+    except (UnstableEstimateError, PredictorDivergedError) as exc:
         return CandidateResult(method=name, delay=delay, failure=str(exc), error=exc)
     return CandidateResult(method=name, delay=delay, estimate=est, validation=val)
+
+
+#: A diverged first try is repeated once with the initial adaptation gain divided by this.
+RETRY_GAIN_DIVISOR = 10.0
+
+
+def _estimate_with_retry(data: IdentificationData, method: str, *, delay: int,
+                         options: EstimationOptions) -> Estimate:
+    """:func:`.cloe.estimate`; after a predictor divergence once more with a gentler F(0).
+
+    With a large excitation and a high identification gain the first samples of pass 1
+    (θ = 0, F(0) = f0 I) can throw the closed-loop predictor far out; a ten times smaller
+    f0 avoids that. A second divergence is the candidate's failure.
+    """
+    gain = AdaptationGain() if options.gain is None else options.gain
+    try:
+        return _estimate(data, method, delay=delay, options=options, gain=options.gain)
+    except PredictorDivergedError:
+        gentler = dataclasses.replace(gain, initial_gain=gain.initial_gain / RETRY_GAIN_DIVISOR)
+        return _estimate(data, method, delay=delay, options=options, gain=gentler)
+
+
+def _estimate(data: IdentificationData, method: str, *, delay: int,
+              options: EstimationOptions, gain: AdaptationGain | None) -> Estimate:
+    opts = options
+    return estimate(data, method, orders=opts.orders, delay=delay, gain=gain,
+                    passes=opts.passes, tolerance=opts.tolerance, reset=opts.reset,
+                    reset_factor=opts.reset_factor, noise_order=opts.noise_order,
+                    require_stable=opts.require_stable,
+                    min_samples_per_parameter=opts.min_samples_per_parameter,
+                    kernel=opts.kernel)
 
 
 def _admissible(best: CandidateResult, *, negligible: float) -> bool:
@@ -352,9 +405,48 @@ def identify_axis(
                       resolution=resolution, min_quantization_steps=min_quantization_steps)
     selection = select_delay(data, delays=delays, methods=methods, options=options)
     model = candidate_model(selection.best, alpha=data.alpha, ts=float(ts))
+    model, uncertainty = model_uncertainty(model, u, y, refine=options.refine)
     return IdentificationResult(model=model, selected=selection.best,
                                 candidates=selection.candidates, delay_selection=selection,
-                                alpha=data.alpha, n_samples=data.n_samples, data=data)
+                                alpha=data.alpha, n_samples=data.n_samples, data=data,
+                                uncertainty=uncertainty)
+
+
+def model_uncertainty(model: DiscreteModel, u: ArrayLike, y: ArrayLike, *, refine: bool
+                      ) -> tuple[DiscreteModel, ModelUncertainty | None]:
+    """The model's output-error covariance from the record; with ``refine`` the ML model.
+
+    Returns:
+        The model (refined, or unchanged) and its uncertainty (None when the record is
+        too short for the covariance or the information matrix is singular).
+    """
+    a1 = np.asarray(model.a1, dtype=np.float64)
+    n_a = a1.size - 1
+    theta = np.concatenate([a1[1:], np.asarray(model.b, dtype=np.float64)])
+    try:
+        if refine:
+            fit = refine_output_error(theta, u, y, n_a=n_a, delay=model.delay)
+        else:
+            fit = output_error_covariance(theta, u, y, n_a=n_a, delay=model.delay)
+    except (ConfigurationError, np.linalg.LinAlgError):
+        return model, None
+    if refine:
+        model = _with_coefficients(model, fit.theta, n_a=n_a, iterations=fit.iterations)
+    return model, uncertainty_from_fit(fit.theta, fit.covariance, n_a=n_a, delay=model.delay,
+                                       ts=model.ts, noise_std=fit.noise_std)
+
+
+def _with_coefficients(model: DiscreteModel, theta: tuple[float, ...], *, n_a: int,
+                       iterations: int) -> DiscreteModel:
+    """The model with A1 and B from θ (the validation figures stay those of the CLOE model)."""
+    a = np.convolve(np.concatenate([[1.0], theta[:n_a]]), [1.0, -1.0])
+    extra = dict(model.extra) | {"output_error_iterations": float(iterations)}
+    return DiscreteModel(
+        a=as_tuple(a), b=tuple(float(x) for x in theta[n_a:]), delay=model.delay,
+        ts=model.ts, method=model.method, r0=model.r0, rn_max=model.rn_max,
+        n_samples=model.n_samples, alpha=model.alpha,
+        passed_validation=model.passed_validation, integrator=True, passes=model.passes,
+        extra=extra)
 
 
 __all__ = [
@@ -366,6 +458,7 @@ __all__ = [
     "candidate_model",
     "choose_delay",
     "identify_axis",
+    "model_uncertainty",
     "rank_candidates",
     "run_candidate",
     "select_delay",

@@ -22,22 +22,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+
+from cnc_common.errors import TransferFunctionError
+from cnc_common.transfer_function import TransferFunction, remove_integrator
 
 from .errors import ConfigurationError
-from .polynomials import (
-    DIFFERENCE,
-    ComplexArray,
-    as_poly,
-    as_tuple,
-    closed_loop_polynomial,
-    evaluate,
-    max_root_magnitude,
-    poly_mul,
-)
+from .polynomials import ComplexArray, as_poly, as_tuple
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 _MODEL_KEYS = ("a", "b", "delay", "ts")
 
@@ -76,17 +72,19 @@ class RSTController:
         return max(len(self.r), len(self.s), len(self.t)) - 1
 
 
-def _check_model(a: tuple[float, ...], b: tuple[float, ...], delay: int, ts: float) -> None:
-    """Validate the structural fields of a :class:`DiscreteModel`."""
-    if a[0] != 1.0:
-        raise ConfigurationError("leading coefficient a0 of A", a[0], 1.0,
-                                 relation="differs from the required")
-    if delay < 0:
-        raise ConfigurationError("delay d", delay, ">= 0", unit="samples")
-    if not np.isfinite(ts) or ts <= 0.0:
-        raise ConfigurationError("sampling period Ts", ts, "> 0", unit="s")
-    if not any(b):
-        raise ConfigurationError("number of nonzero coefficients of B", 0, ">= 1")
+def _transfer_function(a: tuple[float, ...], b: tuple[float, ...], delay: int,
+                       ts: float) -> TransferFunction:
+    """Validate the structural fields of a :class:`DiscreteModel` through the one model type.
+
+    Raises:
+        ConfigurationError: the transfer function's rules are broken (A monic, B not zero,
+            d >= 0, Ts > 0), with the quantity, value and limit of the broken rule.
+    """
+    try:
+        return TransferFunction(b, a, delay, ts)
+    except TransferFunctionError as error:
+        raise ConfigurationError(f"model {error.quantity}", str(error.value), error.limit,
+                                 relation=error.relation) from error
 
 
 @dataclass(frozen=True)
@@ -106,6 +104,8 @@ class DiscreteModel:
         passed_validation: Whether :math:`|R_N(i)| \le \beta/\sqrt{N}` held for all lags.
         integrator: Whether A contains the factor :math:`(1 - q^{-1})`.
         passes: Passes over the data the method used.
+        extra: Further figures of the method, by name.
+        tf: The validated transfer function q^-d B/A the math is delegated to.
     """
 
     a: tuple[float, ...]
@@ -121,6 +121,7 @@ class DiscreteModel:
     integrator: bool = True
     passes: int = 0
     extra: Mapping[str, float] = field(default_factory=dict, compare=False)
+    tf: TransferFunction = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Normalise the coefficients to float tuples and validate them."""
@@ -132,23 +133,14 @@ class DiscreteModel:
                            ("method", str)):
             object.__setattr__(self, name, kind(getattr(self, name)))
         object.__setattr__(self, "extra", {str(k): float(v) for k, v in self.extra.items()})
-        _check_model(self.a, self.b, self.delay, self.ts)
-
-    @classmethod
-    def from_a1(
-        cls, a1: ArrayLike, b: ArrayLike, *, delay: int, ts: float, **fields: Any
-    ) -> DiscreteModel:
-        r"""Build the model from :math:`A_1` (without integrator): :math:`A = A_1 (1 - q^{-1})`."""
-        return cls(a=as_tuple(poly_mul(a1, DIFFERENCE)), b=as_tuple(b), delay=delay, ts=ts,
-                   integrator=True, **fields)
+        object.__setattr__(self, "tf", _transfer_function(self.a, self.b, self.delay, self.ts))
 
     @property
     def a1(self) -> tuple[float, ...]:
         r"""A without the integrator, :math:`A_1 = A / (1 - q^{-1})` (A itself if none)."""
         if not self.integrator:
             return self.a
-        quotient, _ = np.polydiv(np.array(self.a), np.array(DIFFERENCE))
-        return as_tuple(quotient)
+        return as_tuple(remove_integrator(self.a))
 
     @property
     def orders(self) -> tuple[int, int]:
@@ -156,7 +148,7 @@ class DiscreteModel:
         return len(self.a1) - 1, len(np.trim_zeros(np.array(self.b), "b")) - 1
 
     def frequency_response(self, freqs_hz: ArrayLike) -> ComplexArray:
-        r"""Open-loop frequency response :math:`G(e^{j\omega})` [mm/V per sample].
+        r"""Open-loop frequency response :math:`G(e^{j\omega})` [mm/V].
 
         .. math:: G = e^{-j\omega d} B(e^{-j\omega}) / A(e^{-j\omega}),
                   \quad \omega = 2 \pi f T_s
@@ -165,21 +157,9 @@ class DiscreteModel:
             freqs_hz: Frequencies f [Hz]; at f = 0 an integrating model returns ``inf``.
 
         Returns:
-            Complex response (output increment per sample per volt for the integrator).
+            Complex response in mm/V (:meth:`TransferFunction.frequency_response`).
         """
-        omega = 2.0 * np.pi * np.asarray(freqs_hz, dtype=np.float64) * self.ts
-        num = evaluate(self.b, omega) * np.exp(-1j * omega * self.delay)
-        den = evaluate(self.a, omega)
-        pole_at_one = (den == 0.0) | (self.integrator & (np.cos(omega) == 1.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out = np.where(pole_at_one, np.complex128(complex(np.inf, 0.0)), num / den)
-        return np.asarray(out, dtype=np.complex128)
-
-    def closed_loop_poles_radius(self, controller: RSTController | None = None) -> float:
-        r"""Spectral radius of :math:`P = A S + q^{-d} B R` (< 1: the loop is stable)."""
-        ctrl = RSTController.proportional(1.0) if controller is None else controller
-        p = closed_loop_polynomial(self.a, b=self.b, delay=self.delay, r=ctrl.r, s=ctrl.s)
-        return max_root_magnitude(p)
+        return self.tf.frequency_response(freqs_hz)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON/YAML-friendly representation (lists of floats, plain scalars)."""

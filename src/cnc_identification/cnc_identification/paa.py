@@ -36,11 +36,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigurationError
-from .polynomials import FloatArray
+
+if TYPE_CHECKING:
+    from .polynomials import FloatArray
 
 
 class GainProfile(StrEnum):

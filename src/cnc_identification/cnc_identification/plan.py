@@ -21,15 +21,19 @@ been sent yet, every axis keeps its last sent reference (:meth:`Reference.hold`)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigurationError
 from .experiment import AbortReason, SafetyLimits, SafetyViolation, check_plan, check_sample
-from .polynomials import FloatArray
 from .prbs import prbs, prbs_period
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from .polynomials import FloatArray
 
 __all__ = ["AxisRecord", "AxisWindow", "ExperimentPlan", "ExperimentSettings", "Reference"]
 

@@ -7,17 +7,24 @@ which is the order used by the thesis tables (Table A.2) and by
 :math:`z^n P(z^{-1}) = p_0 z^n + \dots + p_n`, i.e. :func:`numpy.roots` of the same
 sequence; the polynomial is (strictly) stable when every root satisfies :math:`|z| < 1`.
 
-On the unit circle :math:`q^{-1} = e^{-j\omega}`, :math:`\omega = 2\pi f T_s` [rad/sample].
+The transfer function q^-d B/A itself (validation, A1, frequency response, the closed-loop
+polynomial) is :class:`cnc_common.transfer_function.TransferFunction`; this module keeps
+the polynomial helpers of the identification's estimators.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cnc_common.transfer_function import closed_loop_polynomial as common_closed_loop_polynomial
+
 from .errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -54,28 +61,11 @@ def poly_mul(p: ArrayLike, q: ArrayLike) -> FloatArray:
     return np.convolve(as_poly(p), as_poly(q)).astype(np.float64)
 
 
-def poly_add(p: ArrayLike, q: ArrayLike) -> FloatArray:
-    """Sum :math:`P(q^{-1}) + Q(q^{-1})`, padding the shorter sequence with zeros."""
-    pa, qa = as_poly(p), as_poly(q)
-    out = np.zeros(max(pa.size, qa.size))
-    out[: pa.size] += pa
-    out[: qa.size] += qa
-    return out
-
-
 def poly_shift(p: ArrayLike, delay: int) -> FloatArray:
     r"""Multiply by :math:`q^{-d}`: prepend ``delay`` zero coefficients."""
     if delay < 0:
         raise ConfigurationError("delay d", delay, ">= 0", unit="samples")
     return np.concatenate([np.zeros(delay), as_poly(p)])
-
-
-def trim(p: ArrayLike) -> FloatArray:
-    """Drop trailing (highest-power) zero coefficients, keeping at least ``p0``."""
-    array = as_poly(p)
-    nonzero = np.flatnonzero(array)
-    last = int(nonzero[-1]) if nonzero.size else 0
-    return array[: last + 1].copy()
 
 
 def roots(p: ArrayLike) -> ComplexArray:
@@ -92,26 +82,16 @@ def max_root_magnitude(p: ArrayLike) -> float:
     return float(np.max(np.abs(r))) if r.size else 0.0
 
 
-def evaluate(p: ArrayLike, omega: ArrayLike) -> ComplexArray:
-    r"""Evaluate :math:`P(e^{-j\omega}) = \sum_i p_i e^{-j i \omega}`.
-
-    Args:
-        p: Coefficients in ascending powers of q^-1.
-        omega: Normalised angular frequencies [rad/sample].
-
-    Returns:
-        Complex values, same shape as ``omega``.
-    """
-    x = np.exp(-1j * np.asarray(omega, dtype=np.float64))
-    return np.asarray(np.polyval(as_poly(p)[::-1], x), dtype=np.complex128)
-
-
 def closed_loop_polynomial(
     a: ArrayLike, *, b: ArrayLike, delay: int, r: ArrayLike, s: ArrayLike
 ) -> FloatArray:
     r"""Characteristic polynomial of a plant :math:`q^{-d}B/A` under an RST controller.
 
     .. math:: P(q^{-1}) = A(q^{-1}) S(q^{-1}) + q^{-d} B(q^{-1}) R(q^{-1})   \quad (A\text{-}15)
+
+    The coefficients are checked here (finite, non-empty, d >= 0, as every polynomial of this
+    package) and P is built by :func:`cnc_common.transfer_function.closed_loop_polynomial`,
+    the stack's one builder.
 
     Args:
         a: Plant denominator A.
@@ -122,8 +102,15 @@ def closed_loop_polynomial(
 
     Returns:
         The coefficients of P.
+
+    Raises:
+        ConfigurationError: empty or non-finite coefficients, or d < 0.
     """
-    return poly_add(poly_mul(a, s), poly_shift(poly_mul(b, r), delay))
+    if delay < 0:
+        raise ConfigurationError("delay d", delay, ">= 0", unit="samples")
+    return common_closed_loop_polynomial(as_poly(a, name="A"), as_poly(b, name="B"),
+                                         delay=delay, r=as_poly(r, name="R"),
+                                         s=as_poly(s, name="S"))
 
 
 def as_tuple(p: ArrayLike | Sequence[float]) -> tuple[float, ...]:

@@ -22,10 +22,14 @@ the rise time of the identified dynamics and :math:`p L` is at most the record l
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .errors import ConfigurationError
-from .polynomials import FloatArray
+
+if TYPE_CHECKING:
+    from .polynomials import FloatArray
 
 #: Taps (cell numbers, 1-based, including n) of primitive feedback polynomials
 #: :math:`1 + \sum x^{t}` for n = 2..32 (every entry is checked for primitivity in the

@@ -30,9 +30,9 @@ controller acted on the recorded y).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 from scipy import signal
 
 from .errors import (
@@ -46,6 +46,9 @@ from .errors import (
 )
 from .model import RSTController
 from .polynomials import DIFFERENCE, FloatArray, as_poly, as_tuple, poly_mul
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: Default minimum span of y' in quantization steps (section A.4 scaling needs a y' that
 #: is more than a few counts of the encoder, otherwise the "signal" is quantization noise).

@@ -13,10 +13,16 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .identify import IdentificationResult
+from cnc_common.transfer_function import TransferFunction
+
+from .uncertainty import ModelUncertainty
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
+    from .identify import IdentificationResult
 
 __all__ = ["axis_params", "format_tables", "model_message", "polynomial_text", "summarize"]
 
@@ -30,8 +36,12 @@ def _number(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def summarize(result: IdentificationResult) -> dict[str, Any]:
-    """Return the plain-data summary of one axis's identification."""
+def summarize(result: IdentificationResult, *, uncertainty: bool = False) -> dict[str, Any]:
+    """Return the plain-data summary of one axis's identification.
+
+    With ``uncertainty`` the summary has an ``uncertainty`` entry too
+    (:meth:`.uncertainty.ModelUncertainty.to_dict`, None when it could not be computed).
+    """
     model = result.model
     candidates = []
     for cand in sorted(result.candidates, key=lambda c: (c.delay, c.method)):
@@ -46,7 +56,7 @@ def summarize(result: IdentificationResult) -> dict[str, Any]:
             entry |= {"r0": None, "rn_max": None, "threshold": None, "passed": False,
                       "passes": 0, "failure": cand.failure}
         candidates.append(entry)
-    return {
+    out = {
         "model": model.to_dict(),
         "a1": list(model.a1),
         "candidates": candidates,
@@ -54,6 +64,10 @@ def summarize(result: IdentificationResult) -> dict[str, Any]:
         "alpha": result.alpha,
         "n_samples": result.n_samples,
     }
+    if uncertainty:
+        out["uncertainty"] = (None if result.uncertainty is None
+                              else result.uncertainty.to_dict())
+    return out
 
 
 def model_message(axis: str, model: Mapping[str, Any], *, time: str) -> str:
@@ -68,12 +82,14 @@ def model_message(axis: str, model: Mapping[str, Any], *, time: str) -> str:
 
 def axis_params(models: Mapping[str, Mapping[str, Any]], *, node: str = "axis_{axis}"
                 ) -> dict[str, Any]:
-    """Return ``{axis_<name>: {ros__parameters: {model.b, model.a, model.delay}}}``."""
-    return {node.format(axis=axis): {"ros__parameters": {
-        "model.b": [float(c) for c in model["b"]],
-        "model.a": [float(c) for c in model["a"]],
-        "model.delay": int(model["delay"]),
-    }} for axis, model in models.items()}
+    """Return ``{axis_<name>: {ros__parameters: {model.b, model.a, model.delay}}}``.
+
+    ``models`` are :meth:`DiscreteModel.to_dict` dicts by axis; the parameter names and
+    types are those of :meth:`cnc_common.transfer_function.TransferFunction.to_parameters`.
+    """
+    return {node.format(axis=axis): {"ros__parameters": TransferFunction.from_coefficients(
+        model["b"], model["a"], int(model["delay"]), float(model["ts"])).to_parameters(),
+    } for axis, model in models.items()}
 
 
 def polynomial_text(coefficients: Sequence[float], *, digits: int = 8) -> str:
@@ -151,4 +167,7 @@ def format_tables(axis: str, summary: Mapping[str, Any]) -> str:
              f"    A  = {polynomial_text(model['a'])}",
              f"    A1 = {polynomial_text(summary['a1'])}   (A = A1 (1 - q^-1))",
              f"    B  = {polynomial_text(model['b'])}"]
+    if summary.get("uncertainty"):
+        lines.append("  uncertainty (output-error covariance from the record):")
+        lines += ModelUncertainty.from_dict(summary["uncertainty"]).lines()
     return "\n".join(lines)

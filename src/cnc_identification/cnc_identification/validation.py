@@ -33,16 +33,21 @@ thesis; the equivalent position error :math:`y - \hat y = \sum \varepsilon_{CL} 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 from scipy import signal
 
 from .errors import ConfigurationError, PredictorDivergedError
 from .polynomials import FloatArray, closed_loop_polynomial, max_root_magnitude, poly_shift
-from .preprocess import IdentificationData
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike
+
+    from .preprocess import IdentificationData
 
 #: 97 % confidence level of the uncorrelation test.
 BETA_97 = 2.17

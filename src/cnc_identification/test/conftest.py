@@ -11,10 +11,13 @@ for _path in (Path(__file__).resolve().parent, Path(__file__).resolve().parents[
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
+from typing import TYPE_CHECKING  # noqa: E402
+
 import pytest  # noqa: E402
 from ident_cases import AXES, Axis, record  # noqa: E402
 
-from cnc_identification import ClosedLoopRecord  # noqa: E402
+if TYPE_CHECKING:
+    from cnc_identification import ClosedLoopRecord
 
 
 @pytest.fixture(scope="session", params=["X", "Y"])

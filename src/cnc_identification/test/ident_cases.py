@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_identification import (
     ClosedLoopRecord,
     DiscreteModel,
@@ -22,24 +23,12 @@ from cnc_identification import (
     simulate_closed_loop_experiment,
 )
 
-TS = 1e-3  # s
-DELAY = 3  # samples
+TS = TABLE_A2_TS  # s
+DELAY = TABLE_A2_DELAY  # samples
 N_SAMPLES = 4000
 AMPLITUDE = 0.1  # mm
 NOISE = 2e-4  # mm = 0.2 um
 SEED = 0
-
-# Table A.2: y/u = q^-3 B/A, A = A1 (1 - q^-1), B for q^0..q^-3 after the delay.
-TABLE_A2 = {
-    "X": (
-        (1.0, -1.79755510, 1.05122750, -0.25367240),
-        (0.00708911, 0.00338940, 0.00115112, 0.0),
-    ),
-    "Y": (
-        (1.0, -1.52942945, 0.64281390, -0.11338445),
-        (0.00790339, 0.00560520, 0.00014294, 0.0),
-    ),
-}
 
 
 @dataclass(frozen=True)
@@ -67,7 +56,9 @@ class Axis:
         return np.array(self.b[:3])
 
 
-AXES = {name: Axis(name, a, b) for name, (a, b) in TABLE_A2.items()}
+# Table A.2 (cnc_common.table_a2): y/u = q^-3 B/A, A = A1 (1 - q^-1), B for q^0..q^-3.
+AXES = {axis.upper(): Axis(axis.upper(), table["a"], table["b"])
+        for axis, table in TABLE_A2.items()}
 
 
 def reference(n_samples: int = N_SAMPLES) -> np.ndarray:

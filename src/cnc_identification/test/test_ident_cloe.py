@@ -24,8 +24,7 @@ from cnc_identification import (
     preprocess,
     simulate_closed_loop_experiment,
 )
-from cnc_identification.cloe import _Filter, _run_pass, check_structure
-from cnc_identification.paa import GainSchedule
+from cnc_identification.cloe import Kernel, _Filter, _run_pass, check_structure
 
 
 def _true_theta(axis, alpha):
@@ -104,7 +103,8 @@ def test_every_gain_reset_policy_converges(noise_free, reset):
         np.testing.assert_allclose(est.theta, true, rtol=2e-3, atol=2e-4)
 
 
-def test_predictor_runs_on_its_own_output():
+@pytest.mark.parametrize("kernel", list(Kernel))
+def test_predictor_runs_on_its_own_output(kernel):
     """With no adaptation (F ~ 0) the recursive predictor is the frozen closed loop.
 
     Its output equals :func:`closed_loop_prediction` (lfilter), i.e. it is driven by the
@@ -116,9 +116,8 @@ def test_predictor_runs_on_its_own_output():
     theta = [-0.7, 0.2, 0.25, 0.12, 0.05]  # wrong on purpose
     layout = check_structure((2, 2), DELAY)
     gain = AdaptationGain(initial_gain=1e-300)
-    out = _run_pass(data, layout=layout, theta=list(theta), gain_matrix=np.eye(5) * 1e-300,
-                    schedule=GainSchedule(gain, n_parameters=5),
-                    filt=_Filter(mode=0),
+    out = _run_pass(data, kernel=kernel, layout=layout, theta=list(theta),
+                    gain_matrix=np.eye(5) * 1e-300, gain=gain, filt=_Filter(mode=0),
                     limit=1e9)
     assert out.theta == pytest.approx(theta, abs=1e-250)
     reference, _ = closed_loop_prediction(data, a1=[1.0, *theta[:2]], b1=theta[2:],

@@ -8,6 +8,7 @@ import pytest
 import yaml
 from ident_cases import AXES, TS, record
 
+from cnc_common.transfer_function import MODEL_PARAMETERS, PARAM_A, PARAM_B, PARAM_DELAY
 from cnc_identification import DiscreteModel, identify_axis
 from cnc_identification.report import (
     axis_params,
@@ -69,13 +70,30 @@ def test_model_message_reads_back_as_the_model(summary):
 def test_axis_params_file_layout(summary):
     doc = yaml.safe_load(yaml.safe_dump(axis_params({"x": summary["model"]})))
     params = doc["axis_x"]["ros__parameters"]
-    assert set(params) == {"model.b", "model.a", "model.delay"}
-    assert params["model.b"] == summary["model"]["b"]
-    assert params["model.a"] == summary["model"]["a"]
-    assert params["model.delay"] == 3
-    assert isinstance(params["model.delay"], int)
+    assert set(params) == set(MODEL_PARAMETERS)
+    assert params[PARAM_B] == summary["model"]["b"]
+    assert params[PARAM_A] == summary["model"]["a"]
+    assert params[PARAM_DELAY] == 3
+    assert isinstance(params[PARAM_DELAY], int)
 
 
 def test_polynomial_text():
     assert polynomial_text([1.0, -1.5, 0.0, 0.25]) == "1 - 1.5 q^-1 + 0.25 q^-3"
     assert polynomial_text([-0.5, 2.0], digits=3) == "-0.5 + 2 q^-1"
+
+
+def test_the_report_prints_every_coefficient_with_three_sigma():
+    rec = record(AXES["Y"])
+    result = identify_axis(rec.u, rec.y, ts=TS, reference=rec.r, delays=(3,),
+                           methods=("fcloe",), refine=True)
+    data = summarize(result, uncertainty=True)
+    assert json.loads(json.dumps(data)) == data
+    assert result.uncertainty is not None
+    spread = data["uncertainty"]
+    assert spread["names"] == ["a1", "a2", "b0", "b1", "b2"]
+    assert spread["theta"] == pytest.approx([*data["a1"][1:], *data["model"]["b"]], rel=1e-12)
+    text = format_tables("y", data)
+    for name, theta, std in zip(spread["names"], spread["theta"], spread["std"], strict=True):
+        assert f"{name:>3} = {theta: .8f} +- {3 * std:.2e} (3 sigma" in text
+    assert "|G| band to 50 Hz: within +-" in text
+    assert "uncertainty" not in summarize(result)  # the plain summary keeps its keys

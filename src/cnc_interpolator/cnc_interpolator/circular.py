@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cnc_interpolator.geometry import Arc
+if TYPE_CHECKING:
+    from cnc_interpolator.geometry import Arc
 
 __all__ = ["CircleFigures", "circle_figures"]
 

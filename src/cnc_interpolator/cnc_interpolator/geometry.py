@@ -113,6 +113,17 @@ class Line:
             self, "feedrate", _as_optional_feedrate(self.feedrate, name="Line.feedrate")
         )
 
+    @classmethod
+    def trusted(cls, start: Point, end: Point, feedrate: float | None) -> Line:
+        """Return a line from values that are already floats, skipping their normalisation.
+
+        For hot paths (the G64 blender builds one piece per programmed block); the caller
+        guarantees float tuples and a float or ``None`` feedrate.
+        """
+        line = object.__new__(cls)
+        vars(line).update(start=start, end=end, feedrate=feedrate)
+        return line
+
     def length(self) -> float:
         """Return the segment length in mm."""
         return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
@@ -203,6 +214,19 @@ class Arc:
         object.__setattr__(
             self, "feedrate", _as_optional_feedrate(self.feedrate, name="Arc.feedrate")
         )
+
+    @classmethod
+    def trusted(cls, start: Point, end: Point, center: Point, clockwise: bool,
+                feedrate: float | None) -> Arc:
+        """Return an arc from values that are already floats and a bool, skipping checks.
+
+        For hot paths (the G64 blender builds one blend arc per corner); see
+        :meth:`Line.trusted`.
+        """
+        arc = object.__new__(cls)
+        vars(arc).update(start=start, end=end, center=center, clockwise=clockwise,
+                         feedrate=feedrate)
+        return arc
 
     @property
     def start_radius(self) -> float:

@@ -3,7 +3,11 @@
 Publishes the run description on /cnc/program (latched) and the reference on /cnc/reference in
 chunks of ``chunk`` samples, keeping ``lookahead`` samples ahead of the newest joint_states
 sample; past the program's end the reference holds the end point, so preview windows are always
-full. All math is in :mod:`cnc_interpolator.trajectory`.
+full. A YAML/JSON program runs exact stop (:mod:`cnc_interpolator.trajectory`); a G-code file
+(.ngc, .nc, .gcode, .tap) is blended and planned by the look-ahead, jerk-limited planner
+(:mod:`cnc_interpolator.part_program`) within the machine limits declared here. A malformed
+G-code file stops the node before anything is published (exit status 2, the message names the
+line, the word and the reason).
 """
 
 from __future__ import annotations
@@ -36,7 +40,15 @@ from cnc_common.ros_interface import (
 )
 from cnc_common.table_a2 import TABLE_A2_TS
 from cnc_interpolator.errors import PathError
-from cnc_interpolator.program_io import describe_run, load_program, load_reference
+from cnc_interpolator.limits import MachineLimits
+from cnc_interpolator.program_io import (
+    describe_run,
+    is_gcode_file,
+    load_part,
+    load_program,
+    load_reference,
+    part_info,
+)
 from cnc_interpolator.standard_parts import standard_test_part
 from cnc_interpolator.trajectory import sample_program
 
@@ -47,8 +59,22 @@ SPECS = [
               read_only=True),
     ParamSpec("ts", TABLE_A2_TS, "Sample time of the reference.", "s", 1e-5, 1.0,
               read_only=True),
-    ParamSpec("program_file", "", "YAML/JSON program to run; empty runs the standard test "
-              "part (45 deg line and 10 mm circle at 2000 mm/min).", read_only=True),
+    ParamSpec("program_file", "", "Program to run: G-code (.ngc, .nc, .gcode, .tap) or "
+              "YAML/JSON; empty runs the standard test part (45 deg line and 10 mm circle at "
+              "2000 mm/min).", read_only=True),
+    ParamSpec("ignore_axes", "", "G-code axis letters whose words are dropped, comma "
+              "separated (e.g. 'z' for 2-D programs with tool lifts); any other axis word is "
+              "an error.", read_only=True),
+    ParamSpec("max_velocity", [250.0, 250.0], "Axis speed limits (X, Y) of G-code "
+              "programs.", "mm/s", 1e-3, 1e5, read_only=True),
+    ParamSpec("max_acceleration", [1000.0, 1000.0], "Axis acceleration limits (X, Y) of "
+              "G-code programs.", "mm/s^2", 1e-3, 1e7, read_only=True),
+    ParamSpec("max_jerk", [50000.0, 50000.0], "Axis jerk limits (X, Y) of G-code programs.",
+              "mm/s^3", 1e-3, 1e10, read_only=True),
+    ParamSpec("rapid_feed", 6000.0, "Path feed of G0 moves (also capped by max_velocity).",
+              "mm/min", 1e-3, 1e7, read_only=True),
+    ParamSpec("lookahead_window", 256, "Spans the feed planner looks ahead over.", "spans",
+              2, 100000, read_only=True),
     ParamSpec("reference_file", "", "Raw reference to stream instead of sampling the program "
               "(.npz with position, velocity, acceleration of shape (N, 2)), for experiments "
               "and re-runs; program_file, if set, then only gives the path geometry.",
@@ -74,13 +100,17 @@ class InterpolatorNode(GraphNode):
             raise ConfigError(f"interpolator: axes={self.axes} must name exactly 2 axes (X, Y)")
         path = str(self.get_parameter("program_file").value)
         reference = str(self.get_parameter("reference_file").value)
+        self.part: dict[str, Any] | None = None
         try:
-            # A raw reference streams as recorded; a program file, if any, gives its geometry.
-            self.program = load_program(path) if path else (
-                None if reference else standard_test_part())
+            if path and is_gcode_file(path):
+                self._load_gcode(path)
+            else:
+                # A raw reference streams as recorded; a program file, if any, is its geometry.
+                self.program = load_program(path) if path else (
+                    None if reference else standard_test_part())
             if reference:
                 self._pos, self._vel, self._acc = load_reference(reference, axes=2)
-            else:
+            elif self.part is None:
                 assert self.program is not None
                 traj = sample_program(self.program, dt=self.ts)
                 self._pos, self._vel, self._acc = traj.position, traj.velocity, traj.acceleration
@@ -97,12 +127,28 @@ class InterpolatorNode(GraphNode):
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
                                  STREAM_QOS, raw=True)
         self._pub_program.publish(String(data=describe_run(
-            self.program, ts=self.ts, axes=self.axes, n_samples=self.n_samples)))
+            self.program, ts=self.ts, axes=self.axes, n_samples=self.n_samples,
+            part=self.part)))
         self._publish_until(self.lookahead)
         what = (f"reference {reference}" if self.program is None or reference
                 else f"{len(self.program.segments)} segments")
         self.get_logger().info(f"interpolator: {what}, {self.n_samples} samples "
                                f"({self.n_samples * self.ts:.3f} s)")
+
+    def _load_gcode(self, path: str) -> None:
+        """Plan a G-code file within the declared machine limits."""
+        limits = MachineLimits(
+            velocity=tuple(self.get_parameter("max_velocity").value),
+            acceleration=tuple(self.get_parameter("max_acceleration").value),
+            jerk=tuple(self.get_parameter("max_jerk").value),
+            rapid_feed=float(self.get_parameter("rapid_feed").value))
+        ignore = tuple(a.strip() for a in str(self.get_parameter("ignore_axes").value).split(",")
+                       if a.strip())
+        part = load_part(path, ts=self.ts, limits=limits, ignore_axes=ignore,
+                         window=int(self.get_parameter("lookahead_window").value))
+        self.program = part.commanded
+        self._pos, self._vel, self._acc = part.position, part.velocity, part.acceleration
+        self.part = part_info(part, source=path)
 
     def _chunk(self, start: int, stop: int) -> ReferenceChunk:
         """Samples [start, stop); beyond the program the end point is held."""

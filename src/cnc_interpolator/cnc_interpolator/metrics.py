@@ -9,9 +9,8 @@ cruise phase (:func:`~cnc_interpolator.trajectory.steady_state_mask`). All error
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -19,8 +18,12 @@ import numpy.typing as npt
 from ._validation import FloatArray, as_points
 from .contour import contour_error, signed_axis_errors
 from .errors import ParameterError
-from .geometry import Program
 from .trajectory import SampledTrajectory, steady_state_mask
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from .geometry import Program
 
 __all__ = ["HOLD_INDEX", "SegmentStats", "stats_to_dict", "summarize"]
 

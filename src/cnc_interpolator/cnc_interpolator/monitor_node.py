@@ -1,8 +1,13 @@
 """The contour monitor: geometric contour error per sample, /diagnostics, and the results file.
 
-Subscribes /cnc/program and /cnc/joint_states. Every ``diagnostics_every`` samples it publishes
-the current and maximum contour error on /diagnostics; after the last sample it writes the
-results JSON (``results_file``) and the per-sample trace (``trace_file``, .npz). All math is in
+Subscribes /cnc/program and /cnc/joint_states. A G-code run (the description has a ``part``
+entry) is judged against the commanded path, blends included, with the blend's deviation from
+the programmed path and the G-code lines of the largest errors in the results. Every
+``diagnostics_every`` samples it publishes the current and maximum contour error on
+/diagnostics; after the last sample it writes the
+results JSON (``results_file``) and the per-sample trace (``trace_file``, .npz). A run cut short
+(a fault, a signal) still writes both, up to its last sample, marked ``faulted`` with the fault
+text (the run's fault log, :mod:`cnc_common.faults`). All math is in
 :mod:`cnc_interpolator.results`.
 """
 
@@ -15,7 +20,7 @@ import sys
 import time
 from collections import deque
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,6 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from cnc_common.cdr import decode_joint_state
+from cnc_common.faults import fault_file, read_faults
 from cnc_common.interface import (
     JOINT_STATES_TOPIC,
     PROGRAM_TOPIC,
@@ -39,9 +45,18 @@ from cnc_common.ros_interface import (
 )
 from cnc_interpolator.contour import contour_error
 from cnc_interpolator.errors import PathError
-from cnc_interpolator.geometry import Program
-from cnc_interpolator.program_io import parse_run
-from cnc_interpolator.results import MM_TO_UM, evaluate_run, save_trace
+from cnc_interpolator.program_io import parse_part, parse_run
+from cnc_interpolator.results import (
+    MM_TO_UM,
+    evaluate_part_run,
+    evaluate_run,
+    evaluate_run_prefix,
+    save_part_trace,
+    save_trace,
+)
+
+if TYPE_CHECKING:
+    from cnc_interpolator.geometry import Program
 
 __all__ = ["SPECS", "MonitorNode", "main"]
 
@@ -71,6 +86,7 @@ class MonitorNode(GraphNode):
         super().__init__("contour_monitor", **kwargs)
         self._specs = self.declare_table(SPECS)
         self.program: Program | None = None
+        self.part: dict[str, Any] | None = None  # the G-code entry of the run description
         self.grid: SampleGrid | None = None
         self._early: deque[bytes] = deque(maxlen=EARLY_SAMPLES)
         self.ts = 0.0
@@ -82,6 +98,7 @@ class MonitorNode(GraphNode):
         self._max_um = 0.0
         self.every = int(self.get_parameter("diagnostics_every").value)
         self._wall_start: float | None = None
+        self._written = False  # the results file is written (complete, or up to a fault)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(String, PROGRAM_TOPIC, self._on_program, LATCHED_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
@@ -90,6 +107,7 @@ class MonitorNode(GraphNode):
     def _on_program(self, msg: String) -> None:
         try:
             program, ts, axes, n = parse_run(msg.data)
+            self.part = parse_part(msg.data)
         except PathError as error:
             self.get_logger().error(f"monitor: ignoring program: {error}")
             return
@@ -168,15 +186,22 @@ class MonitorNode(GraphNode):
     def _finish_run(self) -> None:
         if not self._seen.all():
             missing = int((~self._seen).sum())
-            self.finish(f"monitor: fault: {missing} samples of joint_states never arrived")
+            fault = f"monitor: fault: {missing} samples of joint_states never arrived"
+            self.finish(fault)
+            self._keep_partial(fault)
             return
         elapsed = time.monotonic() - (self._wall_start or time.monotonic())
         self._wall_rate = (self._seen.size - 1) / elapsed if elapsed > 0 else math.inf
         if self.program is None:
             self._finish_experiment()
             return
-        result = evaluate_run(self.program, self.ts, self.axes, self._measured,
-                              settle_time=float(self.get_parameter("settle_time").value))
+        result: Any
+        if self.part is not None:  # G-code: against the commanded path, blends reported apart
+            result = evaluate_part_run(self.program, self.ts, self.axes, self._measured,
+                                       self.part)
+        else:
+            result = evaluate_run(self.program, self.ts, self.axes, self._measured,
+                                  settle_time=float(self.get_parameter("settle_time").value))
         overall = result.overall()
         self._publish_status(self._seen.size - 1, "complete",
                              {k: f"{v:.6f}" for k, v in overall.items()})
@@ -186,30 +211,79 @@ class MonitorNode(GraphNode):
         if self.get_parameter("exit_at_end").value:
             self.finish()
 
-    def _finish_experiment(self) -> None:
+    def interrupted(self, reason: str) -> None:
+        """The run ended before its last sample: write the results and trace up to it."""
+        self._keep_partial(reason)
+
+    def _keep_partial(self, reason: str) -> None:
+        """Write the results of the samples before the first missing one, marked faulted.
+
+        The fault named is the run's fault log (every process's faults, in order), else
+        ``reason``.
+        """
+        if self.grid is None or self._seen.size == 0 or self._written:
+            return
+        n = int(np.argmin(self._seen)) if not self._seen.all() else self._seen.size
+        extra = {"faulted": True, "fault": "; ".join(read_faults(fault_file())) or reason,
+                 "n_samples_expected": int(self._seen.size)}
+        self._measured, self._velocity = self._measured[:n], self._velocity[:n]
+        self._command, self._seen = self._command[:n], self._seen[:n]
+        elapsed = time.monotonic() - (self._wall_start or time.monotonic())
+        self._wall_rate = (n - 1) / elapsed if elapsed > 0 else math.inf
+        if self.program is None:
+            self._finish_experiment(extra)
+        elif n == 0:
+            self._write_empty(extra)
+        elif self.part is not None:
+            self._write_files(evaluate_part_run(self.program, self.ts, self.axes,
+                                                self._measured, self.part), extra)
+        else:
+            self._write_files(evaluate_run_prefix(
+                self.program, self.ts, self.axes, self._measured,
+                settle_time=float(self.get_parameter("settle_time").value)), extra)
+        print(f"monitor: run cut short after {n} of {extra['n_samples_expected']} samples; "
+              f"results kept: {extra['fault']}", file=sys.stderr, flush=True)
+
+    def _write_empty(self, extra: dict[str, Any]) -> None:
+        path = str(self.get_parameter("results_file").value)
+        self._written = True
+        if path:
+            Path(path).write_text(json.dumps({
+                **extra, "scenario": str(self.get_parameter("scenario").value), "ts": self.ts,
+                "axes": list(self.axes), "n_samples": 0, "trace_file": None}, indent=2))
+
+    def _finish_experiment(self, extra: dict[str, Any] | None = None) -> None:
         """A raw-reference run has no geometry: keep what was measured and commanded."""
         trace = str(self.get_parameter("trace_file").value)
         if trace:
             np.savez(trace, k=np.arange(self._seen.size), measured=self._measured,
                      velocity=self._velocity, command=self._command)
         path = str(self.get_parameter("results_file").value)
+        self._written = True
         if path:
             Path(path).write_text(json.dumps({
+                **(extra or {}),
                 "kind": "experiment", "scenario": str(self.get_parameter("scenario").value),
                 "ts": self.ts, "axes": list(self.axes), "n_samples": int(self._seen.size),
                 "trace_file": trace or None, "wall_rate_samples_per_s": self._wall_rate},
                 indent=2))
+        if extra is not None:
+            return
         self.get_logger().info(f"monitor: experiment of {self._seen.size} samples recorded")
         if self.get_parameter("exit_at_end").value:
             self.finish()
 
-    def _write_files(self, result: Any) -> None:
+    def _write_files(self, result: Any, extra: dict[str, Any] | None = None) -> None:
         trace = str(self.get_parameter("trace_file").value)
-        if trace:
+        if trace and self.part is not None:
+            save_part_trace(Path(trace), result, self._velocity)
+        elif trace:
             save_trace(Path(trace), result, self._velocity)
         path = str(self.get_parameter("results_file").value)
+        self._written = True
         if path:
-            data = result.to_dict(scenario=str(self.get_parameter("scenario").value),
+            data = result.to_dict(**(extra or {}),
+                                  scenario=str(self.get_parameter("scenario").value),
                                   trace_file=trace or None,
                                   wall_rate_samples_per_s=self._wall_rate)
             Path(path).write_text(json.dumps(data, indent=2))

@@ -225,9 +225,11 @@ def _check_keys(
     for key in mapping:
         if key not in allowed:
             raise ProgramFormatError(f"{where}: unknown key {key!r} (allowed: {allowed_text})")
-    for key in required:
-        if key not in mapping:
-            raise ProgramFormatError(f"{where}: missing required key {key!r}")
+    missing = [key for key in required if key not in mapping]
+    if missing:  # every missing key in one message, not one per attempt
+        plural = "s" if len(missing) > 1 else ""
+        names = ", ".join(repr(key) for key in missing)
+        raise ProgramFormatError(f"{where}: missing required key{plural} {names}")
 
 
 def _read_number(value: Any, *, where: str, unit: str) -> float:

@@ -1,5 +1,6 @@
 """Geometric contour error and following errors against closed-form distances."""
 
+import itertools
 import math
 import time
 
@@ -107,3 +108,18 @@ def test_performance_100k_points_10_segments():
         contour_error(path, points)
         timings.append(time.perf_counter() - start)
     assert min(timings) < 0.25  # requirement: well under 0.5 s
+
+
+def test_indexed_search_of_long_paths_equals_the_plain_minimum():
+    # A 400-chord circle and points around it, some far away: the bounding-box search must
+    # return exactly the minimum over every segment (computed here without the index).
+    rng = np.random.default_rng(11)
+    angles = np.linspace(0.0, 2.0 * np.pi, 401)
+    ring = [Line((10 * np.cos(a), 10 * np.sin(a)), (10 * np.cos(b), 10 * np.sin(b)))
+            for a, b in itertools.pairwise(angles)]
+    path = [*ring, Arc((10.0, 0.0), (10.0, 0.0), (13.0, 0.0), clockwise=False)]
+    theta = np.sort(rng.uniform(0, 2 * np.pi, 3000))  # consecutive points lie close
+    radius = np.concatenate([10 + rng.normal(0, 0.01, 2500), rng.uniform(0, 40, 500)])
+    points = np.column_stack((radius * np.cos(theta), radius * np.sin(theta)))
+    plain = np.min([seg.distance(points) for seg in path], axis=0)
+    np.testing.assert_array_equal(contour_error(path, points), plain)

@@ -2,8 +2,12 @@
 
 Parameters (all declared once here; per-axis entries repeat for every name in ``axes``):
 ``axes``, ``ts``, ``mode``, ``backend``, ``model``, ``<axis>.b``, ``<axis>.a``, ``<axis>.delay``,
-``<axis>.initial_position``, ``saturation``, ``quantization``, ``noise_std``, ``seed``,
-``peer_timeout``, ``startup_timeout``, ``resend_period``, ``exit_at_end``, ``publish_clock``,
+``<axis>.initial_position``, ``<axis>.gain_scale``, the safety limits ``<axis>.min_ferror``,
+``<axis>.ferror``, ``<axis>.max_velocity``, ``<axis>.min_position``, ``<axis>.max_position``,
+``<axis>.max_command`` (:mod:`cnc_sim_plant.safety`), ``saturation``, ``quantization``,
+``noise_std``, ``seed``,
+``peer_timeout``, ``startup_timeout``, ``resend_period``, ``program_wait``, ``exit_at_end``,
+``publish_clock``,
 ``command_timeout``, ``max_consecutive_misses``; with ``backend: hal`` also ``hal.component``,
 ``hal.nets_file``, ``hal.enable_timeout``, ``hal.velocity_feedback`` (:func:`backend_specs`).
 """
@@ -13,20 +17,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 from cnc_common.errors import ConfigError
 from cnc_common.interface import ParamSpec
 from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_sim_plant.discrete import DiscreteAxis
-from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.hal_backend import HalMachine, HalSettings, load_hal_file, open_component
 from cnc_sim_plant.machine import Machine, MachineBackend, MeasurementChain
-from cnc_sim_plant.physical import (
-    MAX_INTERNAL_STEP,
-    ROS_PARAMETER_UNITS,
-    axis_from_ros_parameters,
-)
+from cnc_sim_plant.physical import MAX_INTERNAL_STEP
+from cnc_sim_plant.physical_ros import ROS_PARAMETER_UNITS, axis_from_ros_parameters
+from cnc_sim_plant.safety import safety_specs
+
+if TYPE_CHECKING:
+    from cnc_sim_plant.dynamics import AxisDynamics
 
 __all__ = [
     "BACKENDS",
@@ -51,6 +55,11 @@ def _hal(settings: PlantSettings) -> MachineBackend:
     if settings.mode != "realtime":
         raise ConfigError(f"backend hal runs on the wall clock: mode={settings.mode!r} must be "
                           "'realtime'")
+    scaled = [a for a in settings.axes if float(settings.axis_params[a]["gain_scale"]) != 1.0]
+    if scaled:
+        raise ConfigError(f"backend hal drives real gains: {scaled[0]}.gain_scale="
+                          f"{settings.axis_params[scaled[0]]['gain_scale']} must be 1.0 (it "
+                          "scales the simulated drive only)")
     hal = hal_settings(settings.values)
     component = open_component(hal.component, settings.axes)
     try:
@@ -217,6 +226,16 @@ def plant_specs() -> list[ParamSpec]:
             1,
             1_000_000,
         ),
+        ParamSpec(
+            "program_wait",
+            1.0,
+            "Once every peer is connected, wait this long for a published /cnc/program before "
+            "sample 0, so that a program beyond the soft limits is refused before any motion "
+            "(0: start at once; a run without a program publisher never waits).",
+            "s",
+            0.0,
+            60.0,
+        ),
         ParamSpec("exit_at_end", True, "Exit cleanly after the last sample of the program."),
         ParamSpec("publish_clock", True, "Publish /clock with the sample time.",
                   read_only=True),
@@ -292,6 +311,16 @@ def axis_specs(axis: str, model: str = "identified") -> list[ParamSpec]:
             1e4,
             read_only=True,
         ),
+        ParamSpec(
+            f"{axis}.gain_scale",
+            1.0,
+            f"Sim backend: factor on the drive gain of axis {axis} (1: as modelled; the fault "
+            "catalogue sets 3 to drive a law unstable); changes act from the next sample.",
+            "",
+            0.01,
+            100.0,
+        ),
+        *safety_specs(axis),
     ]
 
 
@@ -370,4 +399,7 @@ def build_machine(settings: PlantSettings) -> Machine:
         models[axis] = model
         c = settings.chain
         chains[axis] = MeasurementChain(c.saturation, c.quantization, c.noise_std, c.seed + i)
-    return Machine(models, chains=chains, ts=settings.ts)
+    machine = Machine(models, chains=chains, ts=settings.ts)
+    for axis in settings.axes:
+        machine.set_gain_scale(axis, float(settings.axis_params[axis]["gain_scale"]))
+    return machine

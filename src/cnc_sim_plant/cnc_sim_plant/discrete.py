@@ -10,44 +10,64 @@ before it has the command u(k). The result equals ``scipy.signal.lfilter([0]*d +
 
 from __future__ import annotations
 
-import math
 from collections import deque
-from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
+from cnc_common.errors import TransferFunctionError
+from cnc_common.table_a2 import TABLE_A2_TS
+from cnc_common.transfer_function import TransferFunction, causality_problem
 from cnc_sim_plant.errors import PlantError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 __all__ = ["DiscreteAxis", "validate_transfer_function"]
 
 
-def validate_transfer_function(b: Sequence[float], a: Sequence[float], delay: int) -> None:
-    """Check a model y/u = q^-delay B/A.
+def validate_transfer_function(
+    b: Sequence[float], a: Sequence[float], delay: int, *, ts: float = TABLE_A2_TS
+) -> TransferFunction:
+    """Return the model y/u = q^-delay B/A if the plant can simulate it.
+
+    The plant publishes y(k) before it receives u(k), so on top of the transfer-function
+    rules (:class:`~cnc_common.transfer_function.TransferFunction`) it needs d >= 1.
 
     Raises:
-        PlantError: empty or non-finite coefficients, a0 != 1, or delay < 1.
+        PlantError: empty or non-finite coefficients, a0 != 1, B = 0 or delay < 1.
     """
-    if len(a) < 1 or len(b) < 1:
-        raise PlantError(f"model needs at least one coefficient in A and B, got A={a}, B={b}")
-    if not all(math.isfinite(c) for c in (*a, *b)):
-        raise PlantError(f"model coefficients must be finite, got A={list(a)}, B={list(b)}")
-    if abs(a[0] - 1.0) > 1e-12:
-        raise PlantError(f"model A must be monic: a0={a[0]}, expected 1.0")
-    if delay < 1:
-        raise PlantError(f"model delay d={delay} samples must be >= 1 (no direct feedthrough)")
+    try:
+        model = TransferFunction(tuple(b), tuple(a), delay, ts)
+    except TransferFunctionError as error:
+        raise PlantError(str(error)) from error
+    problem = causality_problem(model)
+    if problem is not None:
+        raise PlantError(problem)
+    return model
 
 
 class DiscreteAxis:
     """An axis simulated by its discrete transfer function (implements AxisDynamics)."""
 
-    def __init__(self, b: Sequence[float], a: Sequence[float], delay: int) -> None:
-        """Create the model from B (q^0..q^-nb, after the delay), monic A and delay (samples)."""
-        validate_transfer_function(b, a, delay)
-        self._b = tuple(float(c) for c in b)
-        self._a = tuple(float(c) for c in a[1:])
-        self._delay = delay
+    def __init__(
+        self, b: Sequence[float], a: Sequence[float], delay: int, *, ts: float = TABLE_A2_TS
+    ) -> None:
+        """Create the model from B (q^0..q^-nb, after the delay), monic A and delay (samples).
+
+        ``ts`` (s) labels the model; the difference equation itself runs per sample.
+        """
+        self.model = validate_transfer_function(b, a, delay, ts=ts)
+        self._b = self.model.b
+        self._a = self.model.a[1:]
+        self._delay = self.model.delay
         # u_past[0] = u(k-1), u_past[1] = u(k-2), ...; y_past[0] = y(k), y_past[1] = y(k-1), ...
-        self._u_past: deque[float] = deque(maxlen=delay + len(self._b))
+        self._u_past: deque[float] = deque(maxlen=self._delay + len(self._b))
         self._y_past: deque[float] = deque(maxlen=max(len(self._a), 1))
         self.reset()
+
+    @classmethod
+    def from_model(cls, model: TransferFunction) -> DiscreteAxis:
+        """Simulate ``model`` (which must have d >= 1)."""
+        return cls(model.b, model.a, model.delay, ts=model.ts)
 
     @property
     def position(self) -> float:

@@ -19,7 +19,7 @@ hold at a velocity reversal; :class:`cnc_sim_plant.physical.PhysicalAxis` implem
 exact stick/slip switch, this module gives the reference map and the parameters.
 
 The viscous coefficient sigma2 is linear, so the simulation folds it into the linear
-mechanics (it adds to the damping of :class:`cnc_sim_plant.physical.PhysicalAxisParams`);
+mechanics (it adds to the damping of :class:`cnc_sim_plant.physical_params.PhysicalAxisParams`);
 the default is 0 because the fitted mechanical damping already contains the viscous friction
 of the machine.
 """

@@ -37,13 +37,15 @@ import importlib
 import math
 import subprocess
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from cnc_common.errors import ConfigError
 from cnc_sim_plant.errors import PlantError
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
 __all__ = [
     "HAL_INSTALL_HINT",
@@ -259,6 +261,10 @@ class HalMachine:
             self.port[f"{axis}.enable"] = False
         self.port["watchdog-enable"] = False
         self.enabled = False
+
+    def outputs(self) -> list[float]:
+        """Return the command pins' voltages (0 after a safe stop), V."""
+        return [float(self.port[f"{a}.command"]) for a in self.axis_names]
 
     def close(self) -> None:
         """Leave the machine safe and remove the component (idempotent)."""

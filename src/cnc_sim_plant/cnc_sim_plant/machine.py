@@ -5,6 +5,11 @@ Per sample k the chain is
     y_meas(k) = BLU * round((y(k) + n(k)) / BLU)      encoder quantization (BLU > 0), noise n
     v_meas(k) = (y_meas(k) - y_meas(k-1)) / Ts          encoder velocity by backward difference
     u_applied(k) = clip(u(k), -u_sat, +u_sat)           DAC saturation
+    y(k+1) = model(g * u_applied(k))                    g: drive gain factor (1: as modelled)
+
+The gain factor g (``gain_scale``) stands for a drive whose gain drifted (an amplifier set
+wrong, a changed load): the fault catalogue uses it to drive a law unstable. With g = 1 the
+product is exact, so the default changes nothing bit for bit.
 
 n(k) is white Gaussian noise with standard deviation ``noise_std`` (mm) from a seeded generator,
 one per axis, so a run is reproducible bit for bit.
@@ -13,15 +18,18 @@ one per axis, so a run is reproducible bit for bit.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from cnc_common.machine import SampledMachine
-from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.errors import PlantError
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from cnc_sim_plant.dynamics import AxisDynamics
 
 __all__ = ["Machine", "MachineBackend", "MeasurementChain"]
 
@@ -57,6 +65,10 @@ class MachineBackend(SampledMachine, Protocol):
 
     def safe_stop(self) -> None:
         """Command 0 V and disable every axis (idempotent)."""
+        ...
+
+    def outputs(self) -> list[float]:
+        """Return the voltage each axis is commanded now (axis order; 0 after a safe stop)."""
         ...
 
     def close(self) -> None:
@@ -132,6 +144,8 @@ class Machine:
         self.k = 0
         self._measured = [a.last_measured for a in self._axes]
         self._velocity = [0.0] * len(self._axes)
+        self._output = [0.0] * len(self._axes)
+        self._gain = [1.0] * len(self._axes)
 
     def measure(self) -> tuple[list[float], list[float]]:
         """Return the measured positions (mm) and velocities (mm/s) of sample k."""
@@ -144,7 +158,24 @@ class Machine:
         """Nothing to keep alive in a simulation."""
 
     def safe_stop(self) -> None:
-        """Nothing to make safe in a simulation."""
+        """The simulated DAC outputs 0 V from now on (what :meth:`outputs` reports)."""
+        self._output = [0.0] * len(self._axes)
+
+    def outputs(self) -> list[float]:
+        """Return the voltage applied at the last sample (0 after a safe stop), V."""
+        return list(self._output)
+
+    def set_gain_scale(self, axis: str, scale: float) -> None:
+        """Scale the drive gain of ``axis`` by ``scale`` from the next sample on.
+
+        Raises:
+            PlantError: the axis is unknown or the factor not finite and positive.
+        """
+        if axis not in self.axis_names:
+            raise PlantError(f"gain_scale of unknown axis {axis!r}; axes are {self.axis_names}")
+        if not math.isfinite(scale) or scale <= 0.0:
+            raise PlantError(f"{axis}.gain_scale={scale} must be positive and finite")
+        self._gain[self.axis_names.index(axis)] = scale
 
     def close(self) -> None:
         """Nothing to release in a simulation."""
@@ -173,10 +204,11 @@ class Machine:
                 raise PlantError(f"command of axis {name} at sample {self.k} is {u}")
         applied = self.saturate(commands)
         for i, (axis, u) in enumerate(zip(self._axes, applied, strict=True)):
-            axis.model.advance(u)
+            axis.model.advance(u * self._gain[i])
             measured = axis.measure_position()
             self._velocity[i] = (measured - axis.last_measured) / self.ts
             self._measured[i] = measured
             axis.last_measured = measured
         self.k += 1
+        self._output = list(applied)
         return applied

@@ -45,110 +45,38 @@ of the torque limit at those points. Measured per axis on the
 0.085..0.15 M samples/s open loop and 0.1..0.28 M samples/s in a closed-loop circle; with
 every sample forced through the 40 internal steps (``fast_path=False``) 25..48 k samples/s.
 
-Fit to Table A.2 (:func:`cnc_sim_plant.physical_fit.fit_physical_to_model`). The table
-model is y/u = q^-3 B/A with A = A1 (1 - q^-1) and second-order A1:
-
-1. Analytic. The roots of A1 are complex pairs; s = ln(z)/Ts gives s = -686 +/- 657j 1/s
-   (X: wn = 950 rad/s = 151 Hz, zeta = 0.722) and s = -1088 +/- 666j 1/s (Y: wn = 1276 rad/s =
-   203 Hz, zeta = 0.853); Kv = B(1)/(A1(1) Ts) = 25.497 (X), 23.378 (Y) mm/s/V; the
-   low-frequency group delay of q^-3 B/A1 minus Ts and 2 zeta/wn gives tau = 1.61 ms (both).
-   A second-order loop with a zero, Kv wn^2 (1 + Tz s) e^{-s tau}/(s (s^2 + 2 zeta wn s +
-   wn^2)), reproduces the table almost exactly (0.05 %, Y 3e-5 %) only with Tz < 0, i.e. a
-   right-half-plane zero at +7.9e3 (X) / +4.3e3 (Y) rad/s: the table holds more
-   high-frequency lag than a pure delay. A textbook drive (beta = 1, Tc = 0) with a
-   physically small damping (b/J <= 10 1/s) cannot match it (best 2.4 % / 1.8 deg X,
-   0.64 % / 0.45 deg Y): its PI zero -Ki/Kp lies near the loop poles and is not in the table.
-   With a torque lag added, the PI zero at -1/Tvi leaves a slow pole-zero doublet that the
-   table does not have either, unless Tvi > 0.2 s or the zero cancels a mechanical pole
-   b/J = 1/Tvi (b some 100x too large for a current-driven motor).
-2. Physical structure. The torque lag Tc supplies the extra lag (it makes the loop
-   second-order: wn^2 = Kp/(J Tc), 2 zeta wn = 1/Tc), and the setpoint weight beta cancels
-   the PI doublet (beta = 1 + b/Kp - J/(Kp Tvi) to first order), leaving
-   Kv e^{-s tau} wn^2/(s (s^2 + 2 zeta wn s + wn^2)). Starting from these values,
-   ``scipy.optimize.least_squares`` refines (Kp, beta, Tc, tau) on the relative complex
-   error of the exact sampled frequency response, 0.5..100 Hz; g = 2 pi Kv/p keeps the DC
-   velocity gain exact.
-
-Identifiability. The linear response depends only on g p, Kp/J, Ki/J, b/J, beta, Tc and tau,
-and the table pins four to five numbers (wn, zeta, Kv, tau and a little of B's shape). Fixed
-at plausible values for a small ball-screw table (400 W / 1.3 N m / 3000 rpm servo motor, 16
-mm screw): lead p = 5 mm (g then gives 3060 rpm (X) / 2800 rpm (Y) at 10 V); total inertia
-J = 1.5e-4 kg m^2 (rotor 1.0e-4, screw 0.3e-4, table 20 kg and coupling); damping b = 1e-4
-N m s/rad (invisible: only b + Kp enters while b << Kp); integral time Tvi = 10 ms. Tvi is
-not identifiable at all -- every Tvi fits to 0.08 % with its own beta and Tc (checked from
-2 ms to 100 ms) -- but it decides how fast the drive integrates friction away, i.e. the stick
-time and the quadrant glitch; 10 ms is a typical analog servo drive. Kp, Ki, b, the friction
-torques and the torque limit all scale with the chosen J.
-
-Fitted parameters (``config/physical_axes.yaml``):
-
-    ====================  ==============  ==============
-    parameter             X               Y
-    ====================  ==============  ==============
-    g, rad/s/V            32.0405         29.3773
-    Kp, N m s/rad         0.104071        0.129663
-    Kp/J, 1/s             693.8           864.4
-    Ki, N m/rad           10.407          12.966
-    beta                  0.84354         0.87509
-    Tc, ms                0.66339         0.40448
-    tau, ms               1.54925         1.68950
-    ====================  ==============  ==============
-
-Error of the sampled linear model against Table A.2 (``scipy.signal.freqz``), 0.5..100 Hz:
-X 0.078 % / 0.011 deg, Y 0.064 % / 0.023 deg (the tolerance is 0.5 % / 0.5 deg); step of
-1 V: at most 0.29 um (X) / 0.18 um (Y) off ``scipy.signal.lfilter`` of the table. Above 100 Hz
-the two models part: at 150 Hz 1.5 % / 0.35 deg (X), 0.56 % / 0.43 deg (Y), at 250 Hz
-7 % / 8 deg (X). The sampled physical model is of order 4 (the cancelled PI doublet leaves a
-pole and a zero at z = 0.888 (X), 0.892 (Y)) and, with tau < 2 Ts, has a small q^-2 term.
-
-Friction (:data:`cnc_sim_plant.physical_fit.DEFAULT_FRICTION`, both axes): Coulomb
-Fc = 0.065 N m (5 % of the 1.3 N m rated torque; 82 N at the table), breakaway Fs = 0.085 N m
-(1.3 Fc), Stribeck velocity vs = 0.2 pi rad/s (0.5 mm/s at the table), no extra viscous part
-(it is in b); torque limit 3.9 N m (3x rated). Breakaway in command units
-(:func:`breakaway_command`): Fs/(beta Kp g) = 30 mV (X), 26 mV (Y); under a 1 V/s command ramp
-the PI breaks the X axis away at 18 mV after 18 ms (:func:`measure_breakaway`). With matched
-P position control (Kp Kv = 100 1/s: 3.92 V/mm X, 4.28 V/mm Y) on a circle of radius 10 mm,
-the peak radial error just after a velocity reversal, above the steady radial error, is
-5.5 / 5.5 / 5.4 um after X reversals and 4.4 / 4.2 / 3.9 um after Y reversals at
-1000 / 2000 / 4000 mm/min (1 um encoder quantization: 5.6 / 4.5 um at 1000 mm/min). The
-height barely depends on the feed: while the axis sticks, the torque has to swing by about
-Fc + Fs, and the part of it that the drive's proportional path delivers depends on the
-following error reached, not on how fast it builds up (the integral part does depend on time).
+The model lives in four modules: the parameters (:mod:`cnc_sim_plant.physical_params`), the
+linear part and its exact sampled model (:mod:`cnc_sim_plant.physical_linear`), this stick-slip
+simulation, and the breakaway experiment (:mod:`cnc_sim_plant.physical_breakaway`); the ROS
+parameter names are in :mod:`cnc_sim_plant.physical_ros`, the fit to Table A.2 in
+:mod:`cnc_sim_plant.physical_fit`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
-import scipy.linalg
-import scipy.signal
 
-from cnc_sim_plant.errors import PhysicalParameterError, PlantError
-from cnc_sim_plant.friction import FrictionParams
+from cnc_sim_plant.errors import PlantError
+from cnc_sim_plant.physical_linear import (
+    FloatArray,
+    saturated_system,
+    slip_system,
+    split_delay,
+    stick_system,
+    two_piece_map,
+    zoh,
+)
+from cnc_sim_plant.physical_params import PhysicalAxisParams, require, require_positive
 
 __all__ = [
     "DEFAULT_INTERNAL_STEP",
     "MAX_INTERNAL_STEP",
-    "ROS_PARAMETER_UNITS",
-    "BreakawayMeasurement",
     "PhysicalAxis",
-    "PhysicalAxisParams",
-    "axis_from_ros_parameters",
-    "breakaway_command",
-    "frequency_response",
-    "linear_discrete_model",
-    "measure_breakaway",
-    "params_from_ros_parameters",
-    "params_to_ros_parameters",
 ]
-
-FloatArray = npt.NDArray[np.float64]
-ComplexArray = npt.NDArray[np.complex128]
 
 DEFAULT_INTERNAL_STEP = 25e-6
 """Default internal integration step, s (40 steps per 1 ms sample)."""
@@ -163,256 +91,6 @@ Stribeck term is then below exp(-25) = 1.4e-11 of Fs - Fc, i.e. friction is cons
 TORQUE_FAST_PATH_MARGIN = 0.9
 """With a torque limit, one-step samples need |T_cmd| below this fraction of the limit."""
 
-
-# --------------------------------------------------------------------------------------------
-# Parameters
-# --------------------------------------------------------------------------------------------
-
-
-def _require(condition: bool, name: str, value: float, limit: str) -> None:
-    """Raise :class:`PhysicalParameterError` naming the quantity, value and limit."""
-    if not condition:
-        raise PhysicalParameterError(f"{name} must be {limit}, got {value!r}")
-
-
-def _require_positive(name: str, value: float, unit: str, *, allow_inf: bool = False) -> None:
-    """Raise unless ``value`` > 0 (and finite unless ``allow_inf``)."""
-    finite = math.isfinite(value) or (allow_inf and value == math.inf)
-    _require(finite and value > 0.0, name, value, f"> 0 {unit}".rstrip())
-
-
-@dataclass(frozen=True)
-class PhysicalAxisParams:
-    """Physical parameters of one axis (motor-side SI units, table position in mm).
-
-    Attributes:
-        velocity_gain: Velocity reference per volt of analog command g, rad/s/V.
-        lead: Ball-screw lead p, mm/rev.
-        inertia: Total inertia J reflected to the motor shaft, kg m^2.
-        damping: Linear viscous damping b of the mechanics at the motor, N m s/rad.
-        velocity_kp: Proportional gain Kp of the drive's velocity PI, N m s/rad.
-        integral_time: Integral time Tvi of the velocity PI, s (``math.inf``: P only).
-        setpoint_weight: Weight beta of the velocity reference in the proportional path
-            (0..1; 1 is the textbook PI, see the module docstring).
-        torque_lag: Time constant Tc of the current/torque loop, s.
-        delay: Transport delay tau of the analog command, s (any fraction of a sample).
-        torque_limit: Limit of the torque command, N m (``math.inf``: unlimited).
-        friction: Friction on the motor shaft, or ``None`` for a frictionless axis.
-    """
-
-    velocity_gain: float
-    lead: float
-    inertia: float
-    damping: float
-    velocity_kp: float
-    integral_time: float
-    setpoint_weight: float
-    torque_lag: float
-    delay: float
-    torque_limit: float = math.inf
-    friction: FrictionParams | None = None
-
-    def __post_init__(self) -> None:
-        """Validate the parameters.
-
-        Raises:
-            PhysicalParameterError: A parameter is outside its admissible range.
-        """
-        _require_positive("velocity gain g", self.velocity_gain, "rad/s/V")
-        _require_positive("lead p", self.lead, "mm/rev")
-        _require_positive("inertia J", self.inertia, "kg m^2")
-        _require(
-            math.isfinite(self.damping) and self.damping >= 0.0,
-            "damping b",
-            self.damping,
-            ">= 0 N m s/rad",
-        )
-        _require_positive("velocity PI gain Kp", self.velocity_kp, "N m s/rad")
-        _require_positive("integral time Tvi", self.integral_time, "s", allow_inf=True)
-        _require(
-            0.0 <= self.setpoint_weight <= 1.0,
-            "setpoint weight beta",
-            self.setpoint_weight,
-            "in [0, 1]",
-        )
-        _require_positive("torque lag Tc", self.torque_lag, "s")
-        _require(
-            math.isfinite(self.delay) and self.delay >= 0.0, "delay tau", self.delay, ">= 0 s"
-        )
-        _require_positive("torque limit", self.torque_limit, "N m", allow_inf=True)
-        if self.friction is not None:
-            _require(
-                self.friction.static < self.torque_limit,
-                "static friction Fs (N m)",
-                self.friction.static,
-                f"< torque limit {self.torque_limit!r} N m (else the axis never breaks away)",
-            )
-
-    @property
-    def integral_gain(self) -> float:
-        """Integral gain Ki = Kp / Tvi of the velocity PI, N m/rad."""
-        return self.velocity_kp / self.integral_time
-
-    @property
-    def total_damping(self) -> float:
-        """Linear damping including the viscous friction, b + sigma2, N m s/rad."""
-        viscous = 0.0 if self.friction is None else self.friction.viscous
-        return self.damping + viscous
-
-    @property
-    def mm_per_rad(self) -> float:
-        """Table travel per motor radian, p / (2 pi), mm/rad."""
-        return self.lead / (2.0 * math.pi)
-
-    @property
-    def table_velocity_gain(self) -> float:
-        """Steady-state table velocity per volt, Kv = g p / (2 pi), mm/s/V."""
-        return self.velocity_gain * self.mm_per_rad
-
-
-# --------------------------------------------------------------------------------------------
-# Continuous-time linear parts and their exact discretisation
-# --------------------------------------------------------------------------------------------
-
-
-def _slip_system(params: PhysicalAxisParams) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Linear part while sliding, states (omega, xi, T, y), inputs u_d (V) and F (N m).
-
-    Returns:
-        ``(A, B_u, B_f)`` of x' = A x + B_u u_d + B_f F.
-    """
-    j, b, kp, ki = params.inertia, params.total_damping, params.velocity_kp, params.integral_gain
-    g, beta, tc = params.velocity_gain, params.setpoint_weight, params.torque_lag
-    a = np.array(
-        [
-            [-b / j, 0.0, 1.0 / j, 0.0],
-            [-1.0, 0.0, 0.0, 0.0],
-            [-kp / tc, ki / tc, -1.0 / tc, 0.0],
-            [params.mm_per_rad, 0.0, 0.0, 0.0],
-        ]
-    )
-    b_u = np.array([0.0, g, kp * beta * g / tc, 0.0])
-    b_f = np.array([-1.0 / j, 0.0, 0.0, 0.0])
-    return a, b_u, b_f
-
-
-def _stick_system(params: PhysicalAxisParams) -> tuple[FloatArray, FloatArray]:
-    """Linear part while stuck (omega = 0), states (xi, T), input u_d (V)."""
-    kp, ki, tc = params.velocity_kp, params.integral_gain, params.torque_lag
-    g, beta = params.velocity_gain, params.setpoint_weight
-    a = np.array([[0.0, 0.0], [ki / tc, -1.0 / tc]])
-    b_u = np.array([g, kp * beta * g / tc])
-    return a, b_u
-
-
-def _saturated_system(params: PhysicalAxisParams) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Linear part with a saturated torque command, states (omega, T, y), inputs T_sat, F."""
-    j, b, tc = params.inertia, params.total_damping, params.torque_lag
-    a = np.array([[-b / j, 1.0 / j, 0.0], [0.0, -1.0 / tc, 0.0], [params.mm_per_rad, 0.0, 0.0]])
-    return a, np.array([0.0, 1.0 / tc, 0.0]), np.array([-1.0 / j, 0.0, 0.0])
-
-
-def _zoh(a: FloatArray, b: FloatArray, duration: float) -> tuple[FloatArray, FloatArray]:
-    """Exact discretisation over ``duration`` s: (e^{A t}, integral_0^t e^{A s} ds B)."""
-    n = a.shape[0]
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = a * duration
-    aug[:n, n] = b * duration
-    e = scipy.linalg.expm(aug)
-    return e[:n, :n], e[:n, n]
-
-
-def _two_piece_map(
-    a: FloatArray, b: FloatArray, duration: float, switch: float
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Exact map over [0, duration) with input u_a on [0, switch) and u_b afterwards.
-
-    Returns:
-        ``(Phi, G_a, G_b)`` with x(duration) = Phi x(0) + G_a u_a + G_b u_b.
-    """
-    switch = min(max(switch, 0.0), duration)
-    phi_rest, g_b = _zoh(a, b, duration - switch)
-    _, g_first = _zoh(a, b, switch)
-    phi, _ = _zoh(a, b, duration)
-    return phi, phi_rest @ g_first, g_b
-
-
-def _split_delay(delay: float, sample_time: float) -> tuple[int, float]:
-    """Split tau = n Ts + eps (0 <= eps < Ts); returns (n, eps), eps rounded to 1e-12 s."""
-    n = math.floor(delay / sample_time + 1e-9)
-    eps = delay - n * sample_time
-    if eps < 1e-12:
-        eps = 0.0
-    return n, eps
-
-
-def _sampled_slip_model(
-    params: PhysicalAxisParams, sample_time: float
-) -> tuple[FloatArray, FloatArray, FloatArray, int]:
-    """Sampled linear model x(k+1) = Phi x(k) + G_a u(k-n-1) + G_b u(k-n), y = x[3].
-
-    Returns:
-        ``(Phi, G_a, G_b, n)``; friction other than the viscous part is ignored.
-    """
-    n, eps = _split_delay(params.delay, sample_time)
-    a, b_u, _ = _slip_system(params)
-    phi, g_a, g_b = _two_piece_map(a, b_u, sample_time, eps)
-    return phi, g_a, g_b, n
-
-
-def linear_discrete_model(
-    params: PhysicalAxisParams, sample_time: float
-) -> tuple[FloatArray, FloatArray]:
-    """Exact sampled (ZOH) linear model y/u = B(q^-1)/A(q^-1) of the physical axis.
-
-    Coulomb, breakaway and Stribeck friction and the torque limit are left out; the
-    viscous friction is part of the linear model.
-
-    Args:
-        params: Physical parameters.
-        sample_time: Sample period Ts, s.
-
-    Returns:
-        ``(b, a)``: coefficients of q^0, q^-1, ... of B (the delay is included as leading
-        zeros) and of A (a[0] = 1; A contains the integrator 1 - q^-1), for u in V and y in mm.
-    """
-    phi, g_a, g_b, n = _sampled_slip_model(params, sample_time)
-    c = np.array([[0.0, 0.0, 0.0, 1.0]])
-    num_a, den = scipy.signal.ss2tf(phi, g_a[:, None], c, np.zeros((1, 1)))
-    num_b, _ = scipy.signal.ss2tf(phi, g_b[:, None], c, np.zeros((1, 1)))
-    order = phi.shape[0]
-    b = np.zeros(n + order + 2)
-    b[n : n + order + 1] += num_b[0]
-    b[n + 1 : n + order + 2] += num_a[0]
-    return b, np.asarray(den, dtype=np.float64)
-
-
-def frequency_response(
-    params: PhysicalAxisParams, sample_time: float, frequencies: npt.ArrayLike
-) -> ComplexArray:
-    """Exact frequency response y/u of the sampled linear physical model.
-
-    Args:
-        params: Physical parameters (friction other than viscous ignored).
-        sample_time: Sample period Ts, s.
-        frequencies: Frequencies, Hz (below the Nyquist frequency).
-
-    Returns:
-        Complex response in mm/V at each frequency (same convention as
-        ``scipy.signal.freqz(b, a, worN=frequencies, fs=1/Ts)``).
-    """
-    phi, g_a, g_b, n = _sampled_slip_model(params, sample_time)
-    z = np.exp(2j * np.pi * np.asarray(frequencies, dtype=np.float64) * sample_time)
-    eye = np.eye(phi.shape[0])
-    lhs = z[:, None, None] * eye[None, :, :] - phi[None, :, :]
-    rhs = g_b[None, :] * z[:, None] ** (-n) + g_a[None, :] * z[:, None] ** (-n - 1)
-    x = np.linalg.solve(lhs, rhs[:, :, None])[:, :, 0]
-    return np.asarray(x[:, 3], dtype=np.complex128)
-
-
-# --------------------------------------------------------------------------------------------
-# Simulation
-# --------------------------------------------------------------------------------------------
 
 Row = tuple[float, ...]
 
@@ -450,7 +128,7 @@ class _Plan:
     mid_ga: Row
     mid_gb: Row
     mid_gf: Row
-    # stick: states (xi, T)
+    # Stuck axis: the state vector is the speed integrator xi and the torque T.
     stick_step_phi: tuple[Row, ...]
     stick_step_gu: Row
     stick_split_ga: Row
@@ -470,25 +148,25 @@ class _Plan:
 def _build_plan(params: PhysicalAxisParams, sample_time: float, step: float) -> _Plan:
     """Precompute all exact maps (matrix exponentials) used by :class:`PhysicalAxis`."""
     n_steps = round(sample_time / step)
-    n_delay, eps = _split_delay(params.delay, sample_time)
+    n_delay, eps = split_delay(params.delay, sample_time)
     switch_step = math.floor(eps / step + 1e-9)
     first = eps - switch_step * step
     split = first > 1e-9 * step
-    a, b_u, b_f = _slip_system(params)
-    step_phi, step_gu = _zoh(a, b_u, step)
-    _, step_gf = _zoh(a, b_f, step)
-    _, split_ga, split_gb = _two_piece_map(a, b_u, step, first)
-    sample_phi, sample_ga, sample_gb = _two_piece_map(a, b_u, sample_time, eps)
-    _, sample_gf = _zoh(a, b_f, sample_time)
-    mid_phi, mid_ga, mid_gb = _two_piece_map(a, b_u, sample_time / 2.0, eps)
-    _, mid_gf = _zoh(a, b_f, sample_time / 2.0)
-    sa, sb = _stick_system(params)
-    stick_step_phi, stick_step_gu = _zoh(sa, sb, step)
-    _, stick_split_ga, stick_split_gb = _two_piece_map(sa, sb, step, first)
-    stick_sample_phi, stick_sample_ga, stick_sample_gb = _two_piece_map(sa, sb, sample_time, eps)
-    ta, tb, tf = _saturated_system(params)
-    sat_phi, sat_gc = _zoh(ta, tb, step)
-    _, sat_gf = _zoh(ta, tf, step)
+    a, b_u, b_f = slip_system(params)
+    step_phi, step_gu = zoh(a, b_u, step)
+    _, step_gf = zoh(a, b_f, step)
+    _, split_ga, split_gb = two_piece_map(a, b_u, step, first)
+    sample_phi, sample_ga, sample_gb = two_piece_map(a, b_u, sample_time, eps)
+    _, sample_gf = zoh(a, b_f, sample_time)
+    mid_phi, mid_ga, mid_gb = two_piece_map(a, b_u, sample_time / 2.0, eps)
+    _, mid_gf = zoh(a, b_f, sample_time / 2.0)
+    sa, sb = stick_system(params)
+    stick_step_phi, stick_step_gu = zoh(sa, sb, step)
+    _, stick_split_ga, stick_split_gb = two_piece_map(sa, sb, step, first)
+    stick_sample_phi, stick_sample_ga, stick_sample_gb = two_piece_map(sa, sb, sample_time, eps)
+    ta, tb, tf = saturated_system(params)
+    sat_phi, sat_gc = zoh(ta, tb, step)
+    _, sat_gf = zoh(ta, tf, step)
     return _Plan(
         n_steps=n_steps,
         step=step,
@@ -525,15 +203,15 @@ def _build_plan(params: PhysicalAxisParams, sample_time: float, step: float) -> 
 
 def _check_timing(sample_time: float, internal_step: float) -> None:
     """Validate the sample period and the internal step (which must divide it)."""
-    _require_positive("sample time Ts", sample_time, "s")
-    _require(
+    require_positive("sample time Ts", sample_time, "s")
+    require(
         math.isfinite(internal_step) and 0.0 < internal_step <= MAX_INTERNAL_STEP,
         "internal step h (s)",
         internal_step,
         f"in (0, {MAX_INTERNAL_STEP!r}] s",
     )
     ratio = sample_time / internal_step
-    _require(
+    require(
         abs(ratio - round(ratio)) <= 1e-6 * ratio,
         "internal step h (s)",
         internal_step,
@@ -650,11 +328,6 @@ class PhysicalAxis:
     def velocity(self) -> float:
         """Table velocity, mm/s."""
         return self._w * self._params.mm_per_rad
-
-    @property
-    def motor_velocity(self) -> float:
-        """Motor velocity omega, rad/s."""
-        return self._w
 
     @property
     def motor_torque(self) -> float:
@@ -887,209 +560,3 @@ class PhysicalAxis:
         if self._has_friction and direction * w_new <= 0.0 and abs(t_new) <= self._fs:
             return 0.0, t_new, y, True
         return w_new, t_new, y, False
-
-
-# --------------------------------------------------------------------------------------------
-# Breakaway
-# --------------------------------------------------------------------------------------------
-
-
-def breakaway_command(params: PhysicalAxisParams) -> float:
-    """Static breakaway torque Fs expressed as an analog command, V.
-
-    This is the command step that makes the drive's proportional path alone produce the
-    breakaway torque, Fs / (beta Kp g). The PI's integral action breaks the axis away for any
-    persistent non-zero command eventually; what Fs decides is how long the axis sticks.
-
-    Args:
-        params: Physical parameters (with friction).
-
-    Returns:
-        Breakaway command in V (``0.0`` without friction, ``inf`` for beta = 0).
-
-    """
-    if params.friction is None:
-        return 0.0
-    per_volt = params.setpoint_weight * params.velocity_kp * params.velocity_gain
-    return math.inf if per_volt == 0.0 else params.friction.static / per_volt
-
-
-@dataclass(frozen=True)
-class BreakawayMeasurement:
-    """Result of :func:`measure_breakaway`.
-
-    Attributes:
-        command: Command at the sample in which the axis broke away, V.
-        torque: Motor torque at the internal step of the breakaway, N m (just above Fs).
-        time: Time from the start of the ramp to the breakaway sample, s.
-        static_command: :func:`breakaway_command` for comparison, V.
-    """
-
-    command: float
-    torque: float
-    time: float
-    static_command: float
-
-
-def measure_breakaway(
-    params: PhysicalAxisParams,
-    *,
-    ramp_rate: float = 1.0,
-    sample_time: float = 1e-3,
-    internal_step: float = DEFAULT_INTERNAL_STEP,
-    max_time: float = 10.0,
-) -> BreakawayMeasurement:
-    """Simulate a slow command ramp from rest and report when the axis breaks away.
-
-    Args:
-        params: Physical parameters with friction.
-        ramp_rate: Command ramp rate, V/s (> 0).
-        sample_time: Sample period Ts, s.
-        internal_step: Internal step h, s.
-        max_time: Longest ramp to try, s.
-
-    Returns:
-        The breakaway measurement.
-
-    Raises:
-        PhysicalParameterError: No friction, a non-positive ramp rate, or no breakaway within
-            ``max_time``.
-    """
-    if params.friction is None:
-        raise PhysicalParameterError("friction must be set to measure breakaway, got None")
-    _require_positive("ramp rate", ramp_rate, "V/s")
-    axis = PhysicalAxis(params, sample_time=sample_time, internal_step=internal_step)
-    for k in range(math.ceil(max_time / sample_time)):
-        command = ramp_rate * k * sample_time
-        axis.advance(command)
-        if not axis.stuck:
-            return BreakawayMeasurement(
-                command=command,
-                torque=axis.breakaway_torque,
-                time=k * sample_time,
-                static_command=breakaway_command(params),
-            )
-    raise PhysicalParameterError(
-        f"ramp of {ramp_rate!r} V/s must break the axis away within max_time = "
-        f"{max_time!r} s, it did not"
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# ROS parameters (flat dotted names, ``physical.<axis>.<name>``)
-# --------------------------------------------------------------------------------------------
-
-ROS_PARAMETER_UNITS: dict[str, str] = {
-    "velocity_gain": "rad/s per V, motor velocity reference per volt of command",
-    "lead": "mm/rev, ball-screw lead",
-    "inertia": "kg m^2, total inertia at the motor shaft",
-    "damping": "N m s/rad, linear viscous damping of the mechanics",
-    "velocity_kp": "N m s/rad, proportional gain of the drive's velocity PI",
-    "integral_time": "s, integral time Tvi of the velocity PI",
-    "setpoint_weight": "1, weight of the velocity reference in the P path",
-    "torque_lag": "s, time constant of the current/torque loop",
-    "delay": "s, transport delay of the analog command",
-    "torque_limit": "N m, limit of the torque command",
-    "coulomb_friction": "N m, Coulomb friction torque Fc (0 with static 0: no friction)",
-    "static_friction": "N m, static/breakaway friction torque Fs",
-    "stribeck_velocity": "rad/s, Stribeck velocity vs at the motor",
-    "viscous_friction": "N m s/rad, extra viscous friction sigma2",
-    "internal_step": "s, internal integration step (divides the sample time)",
-}
-"""Parameter names of :func:`params_to_ros_parameters` and the unit of each."""
-
-_LINEAR_FIELDS = (
-    "velocity_gain",
-    "lead",
-    "inertia",
-    "damping",
-    "velocity_kp",
-    "integral_time",
-    "setpoint_weight",
-    "torque_lag",
-    "delay",
-    "torque_limit",
-)
-
-
-def params_to_ros_parameters(
-    params: PhysicalAxisParams, axis: str, *, internal_step: float = DEFAULT_INTERNAL_STEP
-) -> dict[str, float]:
-    """Flat ROS parameters ``physical.<axis>.<name>`` of one axis.
-
-    Args:
-        params: Physical parameters.
-        axis: Axis name, e.g. ``"x"``.
-        internal_step: Internal step h to store, s.
-
-    Returns:
-        Mapping from dotted name to value (SI units, see :data:`ROS_PARAMETER_UNITS`).
-    """
-    prefix = f"physical.{axis}."
-    out = {prefix + name: float(getattr(params, name)) for name in _LINEAR_FIELDS}
-    fr = params.friction or FrictionParams(0.0, 0.0, 1.0, 0.0)
-    out[prefix + "coulomb_friction"] = fr.coulomb
-    out[prefix + "static_friction"] = fr.static
-    out[prefix + "stribeck_velocity"] = fr.stribeck_velocity
-    out[prefix + "viscous_friction"] = fr.viscous
-    out[prefix + "internal_step"] = internal_step
-    return out
-
-
-def params_from_ros_parameters(parameters: Mapping[str, object], axis: str) -> PhysicalAxisParams:
-    """Build the parameters of one axis from flat ROS parameters.
-
-    Args:
-        parameters: Mapping from ``physical.<axis>.<name>`` to a number (other keys ignored).
-        axis: Axis name, e.g. ``"x"``.
-
-    Returns:
-        The physical parameters; friction is ``None`` when both friction torques are 0.
-
-    Raises:
-        PhysicalParameterError: A parameter is missing, not a number or out of range.
-    """
-    prefix = f"physical.{axis}."
-
-    def number(name: str) -> float:
-        value = parameters.get(prefix + name)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise PhysicalParameterError(f"{prefix + name} must be a number, got {value!r}")
-        return float(value)
-
-    linear = {name: number(name) for name in _LINEAR_FIELDS}
-    fc, fs = number("coulomb_friction"), number("static_friction")
-    friction = None
-    if fc != 0.0 or fs != 0.0:
-        friction = FrictionParams(
-            coulomb=fc,
-            static=fs,
-            stribeck_velocity=number("stribeck_velocity"),
-            viscous=number("viscous_friction"),
-        )
-    return PhysicalAxisParams(**linear, friction=friction)
-
-
-def axis_from_ros_parameters(
-    parameters: Mapping[str, object], axis: str, *, sample_time: float = 1e-3
-) -> PhysicalAxis:
-    """Build a :class:`PhysicalAxis` from flat ROS parameters (see the config file).
-
-    Args:
-        parameters: Mapping from ``physical.<axis>.<name>`` to a number.
-        axis: Axis name, e.g. ``"x"``.
-        sample_time: Sample period Ts, s.
-
-    Returns:
-        The axis at rest at 0 mm.
-    """
-    step = parameters.get(f"physical.{axis}.internal_step", DEFAULT_INTERNAL_STEP)
-    if isinstance(step, bool) or not isinstance(step, int | float):
-        raise PhysicalParameterError(
-            f"physical.{axis}.internal_step must be a number, got {step!r}"
-        )
-    return PhysicalAxis(
-        params_from_ros_parameters(parameters, axis),
-        sample_time=sample_time,
-        internal_step=float(step),
-    )

@@ -30,7 +30,8 @@ from cnc_common.table_a2 import TABLE_A2 as _RAW_TABLE_A2
 from cnc_common.table_a2 import TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_sim_plant.errors import PlantError
 from cnc_sim_plant.friction import FrictionParams
-from cnc_sim_plant.physical import PhysicalAxisParams, frequency_response
+from cnc_sim_plant.physical_linear import frequency_response
+from cnc_sim_plant.physical_params import PhysicalAxisParams
 
 __all__ = [
     "DEFAULT_DAMPING",

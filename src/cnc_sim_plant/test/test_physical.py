@@ -18,15 +18,7 @@ from scipy.signal import freqz, lfilter
 from cnc_sim_plant.dynamics import AxisDynamics
 from cnc_sim_plant.errors import PhysicalParameterError, PlantError
 from cnc_sim_plant.friction import FrictionParams
-from cnc_sim_plant.physical import (
-    PhysicalAxis,
-    PhysicalAxisParams,
-    axis_from_ros_parameters,
-    frequency_response,
-    linear_discrete_model,
-    params_from_ros_parameters,
-    params_to_ros_parameters,
-)
+from cnc_sim_plant.physical import PhysicalAxis
 from cnc_sim_plant.physical_fit import (
     REFINED,
     TABLE_A2,
@@ -35,6 +27,13 @@ from cnc_sim_plant.physical_fit import (
     fit_error,
     fit_physical_to_model,
     table_frequency_response,
+)
+from cnc_sim_plant.physical_linear import frequency_response, linear_discrete_model
+from cnc_sim_plant.physical_params import PhysicalAxisParams
+from cnc_sim_plant.physical_ros import (
+    axis_from_ros_parameters,
+    params_from_ros_parameters,
+    params_to_ros_parameters,
 )
 
 TS = 1e-3  # s

@@ -14,13 +14,10 @@ import numpy as np
 import pytest
 
 from cnc_sim_plant.friction import FrictionParams, friction_torque, slip_friction
-from cnc_sim_plant.physical import (
-    PhysicalAxis,
-    PhysicalAxisParams,
-    breakaway_command,
-    measure_breakaway,
-)
+from cnc_sim_plant.physical import PhysicalAxis
+from cnc_sim_plant.physical_breakaway import breakaway_command, measure_breakaway
 from cnc_sim_plant.physical_fit import DEFAULT_FRICTION, default_axis_params
+from cnc_sim_plant.physical_params import PhysicalAxisParams
 
 TS = 1e-3  # s
 LOOP_GAIN = 100.0  # 1/s, Kp Kv of both axes

@@ -13,8 +13,9 @@ from cnc_sim_plant.config import (
     build_machine,
     plant_specs,
 )
-from cnc_sim_plant.physical import PhysicalAxis, params_to_ros_parameters
+from cnc_sim_plant.physical import PhysicalAxis
 from cnc_sim_plant.physical_fit import REFINED, default_axis_params
+from cnc_sim_plant.physical_ros import params_to_ros_parameters
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 

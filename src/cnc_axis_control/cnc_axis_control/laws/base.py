@@ -2,7 +2,8 @@
 
 Per sample k an axis node hands its law an :class:`AxisSample` (the measured position y(k) and
 the reference preview r(k..k+P)) and publishes the returned command u(k) in V. Laws never see
-ROS: their gains arrive as a plain mapping of parameter values in a :class:`LawContext`.
+ROS: their gains arrive as typed, frozen settings (:class:`~cnc_axis_control.laws.parameters.
+LawSettings`) in a :class:`LawContext`.
 
 A switch (or a gain change) builds a fresh law from the new context and calls its
 :meth:`AxisController.handover` with the running law's last state, so the new law starts from
@@ -11,14 +12,16 @@ the current error, state and last command (bumpless transfer).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
-import numpy as np
-
+from cnc_axis_control.laws.parameters import LawSettings
 from cnc_axis_control.model import AxisModel
 from cnc_common.interface import ParamSpec
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["AxisController", "AxisSample", "Handover", "LawContext", "LawSpec", "no_check"]
 
@@ -84,20 +87,17 @@ class LawContext:
     Attributes:
         axis: Axis name (for messages).
         ts: Sample time, s.
-        params: Parameter values by name (every registered law's parameters).
+        settings: Every registered law's parameters, typed (``settings.kp``,
+            ``settings.tseec.gain``).
         model: The axis model, or None when none is configured.
         preview: Number of future reference samples available beyond k.
     """
 
     axis: str
     ts: float
-    params: Mapping[str, object]
+    settings: LawSettings
     model: AxisModel | None
     preview: int
-
-    def number(self, name: str) -> float:
-        """Return the numeric parameter ``name``."""
-        return float(self.params[name])  # type: ignore[arg-type]
 
 
 def no_check(context: LawContext) -> str | None:
@@ -113,7 +113,8 @@ class LawSpec:
     Attributes:
         name: The value of the axis node's ``controller`` parameter that selects it.
         summary: One line for listings.
-        params: Parameters the law reads (declared once each on the axis node).
+        params: Parameters the law reads (from :func:`~cnc_axis_control.laws.parameters.
+            law_specs`; declared once each, in :class:`LawSettings`).
         build: Factory from a context to a ready law.
         needs_model: True when the law cannot run without an axis model.
         validate: Named check over several parameters; returns why the context is unusable.
@@ -127,4 +128,3 @@ class LawSpec:
     needs_model: bool = False
     validate: Callable[[LawContext], str | None] = no_check
     min_preview: int = 0
-    tags: tuple[str, ...] = field(default_factory=tuple)

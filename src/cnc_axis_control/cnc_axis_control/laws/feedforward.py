@@ -1,7 +1,7 @@
 """P control plus radial-error feedforward for circular contours (Xi 2008, §4.5; IJMTM 2009).
 
 With matched loop gains a circle r(t) = R e^{j w t} is traced by both axes through the same
-closed loop Gcl (:mod:`cnc_axis_control.laws.common`, eq. 1); in steady state the measured
+closed loop Gcl (:mod:`cnc_axis_control.laws.series`, eq. 1); in steady state the measured
 circle has the radius R |Gcl(e^{j w T})| < R, i.e. the radial error
 
     dR(w) = R (1 - |Gcl(j w)|) = R c0 w^2 + O(w^4),   1/|Gcl(j w)| = 1 + c0 w^2 + O(w^4),   (1)
@@ -32,6 +32,7 @@ estimate is w = K sqrt(1/(1 - tol/R)^2 - 1)).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import brentq
@@ -39,10 +40,12 @@ from scipy.optimize import brentq
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import HANDOVER, CommandBlend, closed_loop, radial_curvature
-from cnc_axis_control.laws.p import KP
-from cnc_axis_control.model import AxisModel
-from cnc_common.interface import ParamSpec
+from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
+from cnc_axis_control.laws.series import closed_loop, radial_curvature
+
+if TYPE_CHECKING:
+    from cnc_axis_control.model import AxisModel
 
 __all__ = [
     "COEFFICIENT",
@@ -57,12 +60,9 @@ __all__ = [
     "radial_error",
 ]
 
-COEFFICIENT = ParamSpec(
-    "feedforward.coefficient", -1.0,
-    "Radial feedforward coefficient c: the law adds -Kp c a(k) to P control; a negative value "
-    "computes c from the axis model (second-order radial error of the P closed loop).",
-    "s^2", -1.0, 1.0,
-)
+COEFFICIENT = LAW_SPECS["feedforward.coefficient"]
+"""``feedforward.coefficient`` (s^2), declared in :class:`~cnc_axis_control.laws.parameters.
+FeedforwardSettings`."""
 
 
 class FeedforwardLaw:
@@ -156,15 +156,15 @@ def achievable_angular_velocity_first_order(loop_gain: float, radius: float,
 
 def check_feedforward(context: LawContext) -> str | None:
     """Reject an unstable kp, and a model-computed coefficient without a model."""
-    if context.number(COEFFICIENT.name) < 0.0 and context.model is None:
+    if context.settings.feedforward.coefficient < 0.0 and context.model is None:
         return (f"axis {context.axis}: feedforward.coefficient < 0 computes c from the axis "
                 "model, but none is set; set model.* or give the coefficient in s^2")
-    return check_kp(context.model, context.number(KP.name), axis=context.axis)
+    return check_kp(context.model, context.settings.kp, axis=context.axis)
 
 
 def _build(context: LawContext) -> FeedforwardLaw:
-    kp = context.number(KP.name)
-    coefficient = context.number(COEFFICIENT.name)
+    kp = context.settings.kp
+    coefficient = context.settings.feedforward.coefficient
     if coefficient < 0.0:
         if context.model is None:
             raise ControllerError(f"axis {context.axis}: feedforward.coefficient < 0 needs "
@@ -176,7 +176,7 @@ def _build(context: LawContext) -> FeedforwardLaw:
 SPEC = LawSpec(
     name="feedforward",
     summary="P plus radial acceleration feedforward c a for circles (thesis §4.5)",
-    params=(KP, COEFFICIENT, *HANDOVER),
+    params=law_specs("kp", "feedforward", "handover"),
     build=_build,
     validate=check_feedforward,
 )

@@ -65,9 +65,9 @@ Bumpless handover (sliding starts at the switch, without a reaching phase). At a
 law starts in its own steady state on the reference: y = r for the nominal model, so past
 outputs are the reference extrapolated from r, r', r'' and the jerk j (the error and the
 sliding variable are zero), and past commands are the steady command psi_1 r' + psi_2 r'' +
-psi_3 j of the axis (:func:`cnc_axis_control.laws.common.plant_inverse_coefficients`). The
+psi_3 j of the axis (:func:`cnc_axis_control.laws.series.plant_inverse_coefficients`). The
 law runs on the measurement minus the deviation p = y - r from its path, and the handover
-(:class:`~cnc_axis_control.laws.common.HandoverPlan`) adds w = u_prev - u(k0), so the first
+(:class:`~cnc_axis_control.laws.handover.HandoverPlan`) adds w = u_prev - u(k0), so the first
 command equals the previous law's last one. While the plan's model still depends on the
 previous law's (unknown) commands, d + deg B samples, p is the measured y - r and w is held;
 then the model continues p, and w takes the axis onto y = r no faster than the steady command
@@ -81,22 +81,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import (
-    BLEND_TIME,
-    HANDOVER,
-    RATE_FLOOR,
-    HandoverPlan,
-    starting_jerk,
-    trimmed,
-)
-from cnc_axis_control.model import AxisModel
-from cnc_common.interface import ParamSpec
+from cnc_axis_control.laws.handover import HandoverPlan
+from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
+from cnc_axis_control.laws.preview import starting_jerk
+from cnc_axis_control.laws.series import trimmed
 from cnc_common.table_a2 import TABLE_A2_DELAY
+
+if TYPE_CHECKING:
+    from cnc_axis_control.model import AxisModel
 
 __all__ = [
     "BANDWIDTH",
@@ -112,32 +110,12 @@ __all__ = [
     "diophantine",
 ]
 
-BANDWIDTH = ParamSpec(
-    "ismc.bandwidth", 200.0,
-    "Bandwidth w_s of the sliding surface s = (1 - exp(-w_s Ts) q^-1) e: the rate at which "
-    "the tracking error decays on the surface.", "rad/s", 1.0, 5000.0,
-)
-KI = ParamSpec(
-    "ismc.ki", 0.5,
-    "Integral coefficient ki of the integral sliding mode: the disturbance estimate has the "
-    "pole 1 - ki per sample (1 is deadbeat, 0.5 tolerates twice the model gain).", "1",
-    0.0, 1.0,
-)
-SWITCHING_GAIN = ParamSpec(
-    "ismc.switching_gain", 0.05,
-    "Amplitude rho of the bounded switching term rho sat(s/phi) of the sliding mode control.",
-    "V", 0.0, 10.0,
-)
-BOUNDARY_LAYER = ParamSpec(
-    "ismc.boundary_layer", 0.005,
-    "Boundary layer phi of the switching term: inside |s| < phi it is linear, which avoids "
-    "chattering.", "mm", 1e-6, 10.0,
-)
-U_LIMIT = ParamSpec(
-    "ismc.u_limit", 10.0,
-    "Limit of the ISMC command |u| (the DAC range); the integral stops winding up while the "
-    "command is limited.", "V", 0.01, 100.0,
-)
+# The parameters, declared in :class:`~cnc_axis_control.laws.parameters.IsmcSettings`.
+BANDWIDTH = LAW_SPECS["ismc.bandwidth"]
+KI = LAW_SPECS["ismc.ki"]
+SWITCHING_GAIN = LAW_SPECS["ismc.switching_gain"]
+BOUNDARY_LAYER = LAW_SPECS["ismc.boundary_layer"]
+U_LIMIT = LAW_SPECS["ismc.u_limit"]
 
 
 def diophantine(c: np.ndarray, a: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
@@ -382,16 +360,17 @@ def check_ismc(context: LawContext) -> str | None:
 def _build(context: LawContext) -> IsmcLaw:
     if context.model is None:
         raise ControllerError(f"axis {context.axis}: ismc needs an axis model")
+    settings = context.settings.ismc
     design = design_ismc(
         context.model,
-        bandwidth=context.number(BANDWIDTH.name),
-        ki=context.number(KI.name),
-        rho=context.number(SWITCHING_GAIN.name),
-        phi=context.number(BOUNDARY_LAYER.name),
-        u_limit=context.number(U_LIMIT.name),
+        bandwidth=settings.bandwidth,
+        ki=settings.ki,
+        rho=settings.switching_gain,
+        phi=settings.boundary_layer,
+        u_limit=settings.u_limit,
     )
-    blend_time = context.number(BLEND_TIME.name)
-    plan = (HandoverPlan(context.model, floor=context.number(RATE_FLOOR.name),
+    blend_time = context.settings.handover.blend_time
+    plan = (HandoverPlan(context.model, floor=context.settings.handover.rate_floor,
                          max_time=blend_time) if blend_time > 0.0 else None)
     return IsmcLaw(design, plan=plan)
 
@@ -399,7 +378,7 @@ def _build(context: LawContext) -> IsmcLaw:
 SPEC = LawSpec(
     name="ismc",
     summary="Integral sliding mode control from an RST design, bounded output (thesis ch. 7)",
-    params=(BANDWIDTH, KI, SWITCHING_GAIN, BOUNDARY_LAYER, U_LIMIT, *HANDOVER),
+    params=law_specs("ismc", "handover"),
     build=_build,
     needs_model=True,
     validate=check_ismc,

@@ -4,7 +4,7 @@
 
 With the axis velocity gain Kv the loop gain is K = Kp Kv; matching K on both axes removes the
 steady-state contour error of straight lines (see :mod:`cnc_axis_control.gains`). A switch to P
-from another law is blended (:class:`~cnc_axis_control.laws.common.CommandBlend`): a law that
+from another law is blended (:class:`~cnc_axis_control.laws.handover.CommandBlend`): a law that
 tracked with almost no lag hands over an error near zero, so Kp e alone would drop the command;
 the blend moves the axis onto P's lag no faster than the steady command changes. A change of
 Kp takes effect at the next sample, unblended.
@@ -14,15 +14,14 @@ from __future__ import annotations
 
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import HANDOVER, CommandBlend
-from cnc_common.interface import ParamSpec
+from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
 
 __all__ = ["KP", "SPEC", "ProportionalLaw", "check_p"]
 
-KP = ParamSpec(
-    "kp", 4.0, "Proportional position gain Kp; the loop gain is Kp times the axis velocity gain.",
-    "V/mm", 0.0, 100.0,
-)
+KP = LAW_SPECS["kp"]
+"""The shared P gain ``kp`` (V/mm), declared as :attr:`LawSettings.kp
+<cnc_axis_control.laws.parameters.LawSettings.kp>`."""
 
 
 class ProportionalLaw:
@@ -46,18 +45,18 @@ class ProportionalLaw:
 
 def check_p(context: LawContext) -> str | None:
     """Reject a Kp outside the stable range of the axis model (when a model is known)."""
-    return check_kp(context.model, context.number("kp"), axis=context.axis)
+    return check_kp(context.model, context.settings.kp, axis=context.axis)
 
 
 def build_p(context: LawContext) -> ProportionalLaw:
     """Build the P law of ``context``."""
-    return ProportionalLaw(context.number("kp"), CommandBlend.of(context))
+    return ProportionalLaw(context.settings.kp, CommandBlend.of(context))
 
 
 SPEC = LawSpec(
     name="p",
     summary="P position control; Kp per axis for matched loop gains Kp*Kv",
-    params=(KP, *HANDOVER),
+    params=law_specs("kp", "handover"),
     build=build_p,
     validate=check_p,
 )

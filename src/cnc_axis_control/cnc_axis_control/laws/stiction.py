@@ -13,7 +13,7 @@ the new direction at the moment the axis reverses:
 Timing (§5.2.1). A reversal of the reference at sample k_r (a sign change of r', or motion
 from rest) is seen in the preview ahead of time. Under P control the axis follows the
 reference with the lag eps_1 = 1/K of the closed-loop model (:mod:`cnc_axis_control.laws.
-common`), and a command reaches the motor torque after the model delay d, so the
+series`), and a command reaches the motor torque after the model delay d, so the
 compensation starts at
 
     k_c = k_r + round(eps_1 / Ts) - d + round(t_off / Ts),                               (2)
@@ -111,9 +111,9 @@ import numpy as np
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import HANDOVER, CommandBlend, error_coefficients
-from cnc_axis_control.laws.p import KP
-from cnc_common.interface import ParamSpec
+from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.parameters import LAW_SPECS, VARIANTS, law_specs
+from cnc_axis_control.laws.series import error_coefficients
 
 __all__ = [
     "BREAKAWAY",
@@ -134,50 +134,14 @@ __all__ = [
     "next_reversal",
 ]
 
-VARIANTS = ("displacement", "tracking_error", "torque_step")
-
-VARIANT = ParamSpec(
-    "stiction.variant", "tracking_error",
-    "How the stiction pulse is released after breakaway: linearly with the displacement "
-    "(displacement), with the excess tracking error (tracking_error), or as torque steps "
-    "through the drive's PI with the loop gain measured online (torque_step).",
-    choices=VARIANTS,
-)
-BREAKAWAY = ParamSpec(
-    "stiction.d_b", 0.001,
-    "Breakaway displacement d_b: the full pulse is held until the axis has moved this far "
-    "in the new direction, then released.", "mm", 1e-6, 1.0,
-)
-U_MAX = ParamSpec(
-    "stiction.u_max", 0.03,
-    "Amplitude u_max of the stiction pulse added to the command in the new direction at a "
-    "velocity reversal or start from standstill (measure it with "
-    "procedures.calibrate_u_max); for torque_step the Coulomb torque step 2 Fc in command "
-    "volts (procedures.calibrate_torque_step).", "V", 0.0, 10.0,
-)
-U_STATIC = ParamSpec(
-    "stiction.u_static", 0.03,
-    "Static breakaway command Fs / (beta Kp g) of the drive; at a reversal torque_step holds "
-    "the torque of u_static + u_max / 2 until breakaway (measure it with "
-    "procedures.calibrate_u_max).",
-    "V", 0.0, 10.0,
-)
-TAU = ParamSpec(
-    "stiction.tau", 0.01,
-    "Integral time beta Tvi of the drive's velocity PI: the time constant with which the "
-    "torque_step command decays so that its torque holds (measure it with "
-    "procedures.calibrate_torque_step).", "s", 1e-4, 1.0,
-)
-TIMING = ParamSpec(
-    "stiction.timing", 0.0,
-    "Offset of the pulse start from the model-predicted reversal of the axis (positive: "
-    "later).", "s", -0.05, 0.05,
-)
-TIMEOUT = ParamSpec(
-    "stiction.timeout", 0.05,
-    "Longest duration of one stiction pulse; it ends then even if the axis has not moved.",
-    "s", 0.001, 1.0,
-)
+# The parameters, declared in :class:`~cnc_axis_control.laws.parameters.StictionSettings`.
+VARIANT = LAW_SPECS["stiction.variant"]
+BREAKAWAY = LAW_SPECS["stiction.d_b"]
+U_MAX = LAW_SPECS["stiction.u_max"]
+U_STATIC = LAW_SPECS["stiction.u_static"]
+TAU = LAW_SPECS["stiction.tau"]
+TIMING = LAW_SPECS["stiction.timing"]
+TIMEOUT = LAW_SPECS["stiction.timeout"]
 
 GAIN_MEMORY = 1.0
 """Forgetting time of the online loop-gain estimate, s: long against a circle's quarter turn
@@ -423,10 +387,10 @@ def check_stiction(context: LawContext) -> str | None:
     """Reject a missing model, an unstable kp or an unknown variant."""
     if context.model is None:
         return f"axis {context.axis}: stiction needs an axis model (for the reversal timing)"
-    variant = str(context.params[VARIANT.name])
+    variant = context.settings.stiction.variant
     if variant not in VARIANTS:
         return f"stiction.variant={variant!r} is not one of {', '.join(VARIANTS)}"
-    return check_kp(context.model, context.number(KP.name), axis=context.axis)
+    return check_kp(context.model, context.settings.kp, axis=context.axis)
 
 
 def design_stiction(context: LawContext) -> StictionDesign:
@@ -438,27 +402,28 @@ def design_stiction(context: LawContext) -> StictionDesign:
     model = context.model
     if model is None:
         raise ControllerError(f"axis {context.axis}: stiction needs an axis model")
-    kp = context.number(KP.name)
+    kp = context.settings.kp
+    settings = context.settings.stiction
     eps = error_coefficients(model, kp, 2)
-    shift = round(context.number(TIMING.name) / context.ts) - model.delay
+    shift = round(settings.timing / context.ts) - model.delay
     return StictionDesign(
         kp=kp,
-        variant=str(context.params[VARIANT.name]),
-        d_b=context.number(BREAKAWAY.name),
-        u_max=context.number(U_MAX.name),
+        variant=settings.variant,
+        d_b=settings.d_b,
+        u_max=settings.u_max,
         ts=context.ts,
         shift=shift,
         eps=(float(eps[1]), float(eps[2])),
-        timeout=max(1, round(context.number(TIMEOUT.name) / context.ts)),
-        u_static=context.number(U_STATIC.name),
-        tau=context.number(TAU.name),
+        timeout=max(1, round(settings.timeout / context.ts)),
+        u_static=settings.u_static,
+        tau=settings.tau,
     )
 
 
 SPEC = LawSpec(
     name="stiction",
     summary="P plus two-stage static friction compensation at reversals (thesis ch. 5)",
-    params=(KP, VARIANT, BREAKAWAY, U_MAX, U_STATIC, TAU, TIMING, TIMEOUT, *HANDOVER),
+    params=law_specs("kp", "stiction", "handover"),
     build=lambda context: StictionLaw(
         design_stiction(context), CommandBlend.of(context)),
     needs_model=True,

@@ -4,7 +4,7 @@ The closed-loop model of the axis under P control, derived from the open-loop mo
 (thesis §6.2, Appendix A), is Gcl = q^-d Kp B / (A + q^-d Kp B). Expanding it as a Taylor
 series around the current point of the desired path predicts the actual position and the
 tracking error from the reference and its derivatives
-(:mod:`cnc_axis_control.laws.common`, eq. 2):
+(:mod:`cnc_axis_control.laws.series`, eq. 2):
 
     y(t) = r(t) - sum_{i>=1} eps_i r^(i)(t),      1 - Gcl(e^{sT}) = sum_i eps_i s^i,    (1)
 
@@ -28,7 +28,7 @@ scaled by the compensation gain g,
     u(k) = Kp (r(k) + g sum_{j=-M..M} h_j delta(k + j) - y(k)),                         (3)
 
 where h is a zero-phase Gaussian FIR with -3 dB at ``tseec.filter_cutoff``
-(:func:`cnc_axis_control.laws.common.gaussian_taps`). Filtering over the reference preview
+(:func:`cnc_axis_control.laws.preview.gaussian_taps`). Filtering over the reference preview
 makes the filter non-causal and phase-free, so it smooths the acceleration steps of the
 trapezoidal profile without delaying the compensation; it needs M + 1 future samples (one
 more for the central differences). g < 1 trades accuracy for robustness to model error.
@@ -39,8 +39,8 @@ an :class:`AxisController` sees one axis, so this law removes each axis's predic
 (and the tangential lag with it), matched axes or not.
 
 At a switch the past corrections are extrapolated from v, a and the slope-limited jerk
-(:func:`cnc_axis_control.laws.common.starting_jerk`; exact on ramps and parabolas), and the
-handover (:class:`cnc_axis_control.laws.common.CommandBlend`) moves the axis from the
+(:func:`cnc_axis_control.laws.preview.starting_jerk`; exact on ramps and parabolas), and the
+handover (:class:`cnc_axis_control.laws.handover.CommandBlend`) moves the axis from the
 previous law's path onto this one no faster than the steady command changes.
 """
 
@@ -51,15 +51,10 @@ import numpy as np
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import (
-    HANDOVER,
-    CommandBlend,
-    gaussian_taps,
-    inverse_coefficients,
-    starting_jerk,
-)
-from cnc_axis_control.laws.p import KP
-from cnc_common.interface import ParamSpec
+from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.parameters import DEFAULT_CUTOFF, LAW_SPECS, law_specs
+from cnc_axis_control.laws.preview import gaussian_taps, starting_jerk
+from cnc_axis_control.laws.series import inverse_coefficients
 
 __all__ = [
     "CUTOFF",
@@ -71,22 +66,10 @@ __all__ = [
     "required_preview",
 ]
 
-GAIN = ParamSpec(
-    "tseec.gain", 1.0,
-    "Compensation gain g of TSEEC: the fraction of the model-predicted correction that is "
-    "applied (1 with an exact model, below 1 for robustness to model error).", "1", 0.0, 2.0,
-)
-DEFAULT_CUTOFF = 50.0  # Hz, about three times the 16 Hz bandwidth of the K = 100/s P loop
-CUTOFF = ParamSpec(
-    "tseec.filter_cutoff", DEFAULT_CUTOFF,
-    "Cut-off frequency (-3 dB) of the zero-phase Gaussian low-pass filter on the TSEEC "
-    "correction; at or above Nyquist the filter is off.", "Hz", 1.0, 1.0e5,
-)
-ORDER = ParamSpec(
-    "tseec.order", 2,
-    "Truncation order n of the Taylor series: 1 velocity, 2 acceleration, 3 jerk, 4 snap "
-    "(3 and 4 from central differences of the reference acceleration).", "1", 1, 4,
-)
+# The parameters, declared in :class:`~cnc_axis_control.laws.parameters.TseecSettings`.
+GAIN = LAW_SPECS["tseec.gain"]
+CUTOFF = LAW_SPECS["tseec.filter_cutoff"]
+ORDER = LAW_SPECS["tseec.order"]
 
 
 def corrections(phi: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
@@ -160,30 +143,29 @@ class TseecLaw:
 
 def required_preview(context: LawContext) -> int:
     """Return M + 1, the future samples TSEEC needs (M filter taps, 1 for the differences)."""
-    return len(gaussian_taps(context.number(CUTOFF.name), context.ts)) // 2 + 1
+    return len(gaussian_taps(context.settings.tseec.filter_cutoff, context.ts)) // 2 + 1
 
 
 def check_tseec(context: LawContext) -> str | None:
     """Reject an unstable kp, a missing model or too short a preview for the filter."""
-    problem = check_kp(context.model, context.number(KP.name), axis=context.axis)
+    problem = check_kp(context.model, context.settings.kp, axis=context.axis)
     if problem is not None or context.model is None:
         return problem or f"axis {context.axis}: tseec needs an axis model"
     need = required_preview(context)
     if context.preview < need:
         return (f"axis {context.axis}: tseec with filter_cutoff="
-                f"{context.number(CUTOFF.name):g} Hz needs a preview of {need} samples, the "
-                f"node has {context.preview}; raise the cutoff or the preview")
+                f"{context.settings.tseec.filter_cutoff:g} Hz needs a preview of {need} "
+                f"samples, the node has {context.preview}; raise the cutoff or the preview")
     return None
 
 
 def _build(context: LawContext) -> TseecLaw:
     if context.model is None:
         raise ControllerError(f"axis {context.axis}: tseec needs an axis model")
-    kp = context.number(KP.name)
-    order = int(context.number(ORDER.name))
-    phi = inverse_coefficients(context.model, kp, order)[1:]
-    taps = gaussian_taps(context.number(CUTOFF.name), context.ts)
-    return TseecLaw(kp, phi, taps, gain=context.number(GAIN.name), ts=context.ts,
+    settings = context.settings
+    phi = inverse_coefficients(context.model, settings.kp, settings.tseec.order)[1:]
+    taps = gaussian_taps(settings.tseec.filter_cutoff, context.ts)
+    return TseecLaw(settings.kp, phi, taps, gain=settings.tseec.gain, ts=context.ts,
                     blend=CommandBlend.of(context))
 
 
@@ -195,7 +177,7 @@ def _default_preview() -> int:
 SPEC = LawSpec(
     name="tseec",
     summary="P loop with Taylor series expansion error compensation (thesis ch. 6)",
-    params=(KP, GAIN, CUTOFF, ORDER, *HANDOVER),
+    params=law_specs("kp", "tseec", "handover"),
     build=_build,
     needs_model=True,
     validate=check_tseec,

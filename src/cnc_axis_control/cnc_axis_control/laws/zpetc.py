@@ -27,41 +27,38 @@ At a switch (and at start) the past r is extrapolated from r, v, a and the jerk 
 preview, slope-limited) and the past r_c from the Taylor series of (2)
 (r_c = z0 r + z1 v + z2 a + z3 j, exact on ramps and parabolas), so the recursion starts in
 its steady state; the handover onto this law's path is bounded in rate
-(:class:`cnc_axis_control.laws.common.CommandBlend`).
+(:class:`cnc_axis_control.laws.handover.CommandBlend`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.common import (
-    HANDOVER,
-    CommandBlend,
-    ReferenceHistory,
+from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
+from cnc_axis_control.laws.preview import ReferenceHistory, starting_jerk
+from cnc_axis_control.laws.series import (
     closed_loop,
     series_of,
     series_quotient,
-    starting_jerk,
     to_time_units,
     trimmed,
 )
-from cnc_axis_control.laws.p import KP
-from cnc_axis_control.model import AxisModel
-from cnc_common.interface import ParamSpec
 from cnc_common.table_a2 import TABLE_A2_DELAY
+
+if TYPE_CHECKING:
+    from cnc_axis_control.model import AxisModel
 
 __all__ = ["SPEC", "ZERO_RADIUS", "ZpetcDesign", "ZpetcLaw", "check_zpetc", "design_zpetc"]
 
-ZERO_RADIUS = ParamSpec(
-    "zpetc.zero_radius", 0.9,
-    "Zeros of B with a modulus below this are cancelled by ZPETC; the others (unstable or "
-    "near the unit circle) get the zero-phase compensation.", "1", 0.0, 1.0,
-)
+ZERO_RADIUS = LAW_SPECS["zpetc.zero_radius"]
+"""``zpetc.zero_radius``, declared in :class:`~cnc_axis_control.laws.parameters.ZpetcSettings`."""
 
 
 @dataclass(frozen=True)
@@ -164,14 +161,13 @@ def required_preview(context: LawContext) -> int:
     """Return d + s, the future samples ZPETC needs for the context's model."""
     if context.model is None:
         return TABLE_A2_DELAY
-    design = design_zpetc(context.model, context.number(KP.name),
-                          context.number(ZERO_RADIUS.name))
+    design = design_zpetc(context.model, context.settings.kp, context.settings.zpetc.zero_radius)
     return design.lead
 
 
 def check_zpetc(context: LawContext) -> str | None:
     """Reject an unstable kp, a missing model, a bad B or too short a preview."""
-    problem = check_kp(context.model, context.number(KP.name), axis=context.axis)
+    problem = check_kp(context.model, context.settings.kp, axis=context.axis)
     if problem is not None or context.model is None:
         return problem or f"axis {context.axis}: zpetc needs an axis model"
     try:
@@ -187,15 +183,14 @@ def check_zpetc(context: LawContext) -> str | None:
 def _build(context: LawContext) -> ZpetcLaw:
     if context.model is None:
         raise ControllerError(f"axis {context.axis}: zpetc needs an axis model")
-    design = design_zpetc(context.model, context.number(KP.name),
-                          context.number(ZERO_RADIUS.name))
+    design = design_zpetc(context.model, context.settings.kp, context.settings.zpetc.zero_radius)
     return ZpetcLaw(design, context.ts, CommandBlend.of(context))
 
 
 SPEC = LawSpec(
     name="zpetc",
     summary="P loop with Tomizuka's zero-phase-error tracking prefilter (thesis §6.4)",
-    params=(KP, ZERO_RADIUS, *HANDOVER),
+    params=law_specs("kp", "zpetc", "handover"),
     build=_build,
     needs_model=True,
     validate=check_zpetc,

@@ -1,0 +1,1 @@
+"""Live view of the contouring graph in Foxglove."""

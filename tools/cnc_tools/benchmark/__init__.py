@@ -1,0 +1,1 @@
+"""Benchmarks (not tests): closed-loop sample rates against the ping-pong ceiling."""

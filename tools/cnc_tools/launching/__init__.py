@@ -1,0 +1,1 @@
+"""Starting the graph: workspace paths, scenario files, the launcher, composed execution, HAL."""

@@ -1,0 +1,1 @@
+"""Parameters of running nodes: list, get and set through their parameter services."""
