@@ -168,11 +168,18 @@ def test_without_multicast_the_peers_list_connects_the_hosts(
 
 
 def _bag_sample_count(bag: Path) -> int:
+    """Distinct samples of joint_states in ``bag`` (the plant re-sends a waiting sample)."""
     from rosbags.highlevel import AnyReader  # noqa: PLC0415
+
+    from cnc_common.cdr import decode_joint_state  # noqa: PLC0415
 
     with AnyReader([bag]) as reader:
         connections = [c for c in reader.connections if c.topic == "/cnc/joint_states"]
-        return sum(1 for _ in reader.messages(connections=connections))
+        stamps = set()
+        for _, _, raw in reader.messages(connections=connections):
+            msg = decode_joint_state(raw)
+            stamps.add((msg.sec, msg.nanosec))
+        return len(stamps)
 
 
 def _record(pair: NetnsPair, run: SplitRun, bag: Path) -> subprocess.Popen[str]:

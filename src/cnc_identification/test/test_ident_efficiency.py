@@ -18,6 +18,8 @@ refinement converges to the same minimum from either method, so both give the sa
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from ident_cases import (
@@ -36,6 +38,12 @@ from cnc_common.table_a2 import TABLE_A2
 from cnc_identification import RSTController, identify_axis, simulate_closed_loop_experiment
 from cnc_identification.planner import PRESETS, PlanLimits, Prior, plan_experiment, predicted_std
 from cnc_identification.prbs import prbs
+
+# About 960 identifications (3 min on a quiet 2-core machine): an acceptance run, not part of
+# every suite run. `CNC_SLOW_TESTS=1 bash scripts/test.sh src/cnc_identification/test` runs it.
+pytestmark = pytest.mark.skipif(os.environ.get("CNC_SLOW_TESTS") != "1",
+                                reason="Monte Carlo acceptance over 120 seeds (about 3 min); "
+                                       "set CNC_SLOW_TESTS=1 to run it")
 
 SEEDS = range(100, 220)  # 120 seeds: a standard deviation known to +-6.5 % (one sigma)
 METHODS = ("fcloe", "afcloe")
