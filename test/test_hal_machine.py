@@ -237,9 +237,9 @@ def test_a_drive_fault_stops_the_plant_and_leaves_the_machine_safe(hal_machine: 
                  "axis_x missed 50 deadlines in a row", marks=pytest.mark.xfail(
                      strict=False, reason=(
                          "intermittent (failed once in a fresh-clone CI run, passed when "
-                         "re-run): the plant's tick stalled 1.0 s while axis_x was stopped, HAL's watchdog "
-                         "dropped the drive's ready first, and the plant stopped safely "
-                         "naming that fault instead of the 50 misses"))),
+                         "re-run): the plant's tick stalled 1.0 s while axis_x was stopped, "
+                         "HAL's watchdog dropped the drive's ready first, and the plant "
+                         "stopped safely naming that fault instead of the 50 misses"))),
 ])
 def test_a_silent_axis_node_stops_the_plant_and_leaves_the_machine_safe(
     hal_machine: Path, machine: dict[str, float], expected: str
