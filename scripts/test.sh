@@ -18,6 +18,12 @@ echo "== mypy"
 mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
   src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification \
   src/cnc_view/cnc_view tools/cnc_tools
-echo "== pytest (in a loopback-only network namespace)"
+# pytest-xdist workers (CNC_TEST_WORKERS, default 3 on two cores: the graph tests wait on their
+# nodes much of the time). Each worker gets its own ROS_DOMAIN_ID (conftest.py); a file's tests
+# stay on one worker (loadfile), so its module fixtures run once. CNC_TEST_WORKERS=0: one process.
+workers="${CNC_TEST_WORKERS:-3}"
+xdist=()
+if [ "$workers" != 0 ]; then xdist=(-n "$workers" --dist loadfile); fi
+echo "== pytest (in a loopback-only network namespace, ${workers} workers)"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "$@"
+exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "${xdist[@]}" "$@"

@@ -179,11 +179,14 @@ def _check_axes(messages: dict[str, list[Any]], record: TopicRecord) -> None:
         ks = [f["k"] for f in frames]
         assert ks == sorted(set(ks))
         assert all(k % EVERY == 0 for k in ks), "frames must be the decimated samples"
-        # The test-side node may match the writers a little after the view did.
+        # The test-side node subscribes to /cnc/joint_states only once the plant runs (see
+        # TopicRecord) and may match the writers after the view did: coverage counts from its
+        # first recorded sample.
         seen = [f for f in frames if f["k"] in record.states and f["k"] in record.reference
                 and (axis, f["k"]) in record.commands]
         assert len(seen) > 20
-        assert len(seen) >= 0.8 * len(frames)
+        first = min(record.states)
+        assert len(seen) >= 0.8 * len([f for f in frames if f["k"] >= first])
         for frame in seen:
             k = frame["k"]
             assert frame["time_s"] == pytest.approx(k * TS, abs=1e-12)
