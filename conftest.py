@@ -1,22 +1,21 @@
 """Test-session set-up shared by every package's tests: one DDS domain per pytest-xdist worker.
 
-``scripts/test.sh`` runs the suite on several pytest-xdist workers in one loopback-only network
-namespace. Graph tests start real node processes that all use the same topic names, so two
-workers' graphs would meet on DDS and cross-talk. Each worker therefore gets its own
-``ROS_DOMAIN_ID`` (its RTPS ports differ; participants of different domains never match), set
-before any test creates an rclpy context or starts a node, which inherits it. Tests that set
-their own domain (the two-host network tests, in namespaces of their own) are not affected.
-
-Files whose tests must not overlap with any other graph (HAL's one shared-memory instance, the
-named network namespaces, the real-time measurements) are grouped onto one worker by an
-``xdist_group`` mark in those files; ``--dist loadgroup`` keeps each group on one worker.
+``scripts/test.sh`` runs the packages' tests (src/*/test) on several pytest-xdist workers in
+one loopback-only network namespace. Some of them start real node processes, which all use the
+same topic names, so two workers' graphs would meet on DDS and cross-talk. Each worker
+therefore gets its own ``ROS_DOMAIN_ID`` (its RTPS ports differ; participants of different
+domains never match), set before any test creates an rclpy context or starts a node, which
+inherits it. Tests that set their own domain (the two-host network tests, in namespaces of
+their own) are not affected; the graph tests of test/ run in one process after them.
 """
 
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
-import pytest
+if TYPE_CHECKING:
+    import pytest
 
 #: Domain of worker gw0; worker gwN uses FIRST_WORKER_DOMAIN + N (20 and up are the tests' own).
 FIRST_WORKER_DOMAIN = 40

@@ -18,12 +18,24 @@ echo "== mypy"
 mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
   src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification \
   src/cnc_view/cnc_view tools/cnc_tools
-# pytest-xdist workers (CNC_TEST_WORKERS, default 3 on two cores: the graph tests wait on their
-# nodes much of the time). Each worker gets its own ROS_DOMAIN_ID (conftest.py); a file's tests
-# stay on one worker (loadfile), so its module fixtures run once. CNC_TEST_WORKERS=0: one process.
-workers="${CNC_TEST_WORKERS:-3}"
-xdist=()
-if [ "$workers" != 0 ]; then xdist=(-n "$workers" --dist loadfile); fi
-echo "== pytest (in a loopback-only network namespace, ${workers} workers)"
+# Two phases (arguments given: one pytest run with them). First the packages' own tests
+# (src/*/test: unit tests and a few lockstep graph tests) on pytest-xdist workers
+# (CNC_TEST_WORKERS, default 3; 0: one process); each worker has its own ROS_DOMAIN_ID
+# (conftest.py) and a file's tests stay on one worker. Then the graph tests of test/ in one
+# process: they run real-time loops, HAL and races between live parameter calls and a lockstep
+# graph, which other workers' load would disturb.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "${xdist[@]}" "$@"
+if [ "$#" -gt 0 ]; then
+  echo "== pytest $* (in a loopback-only network namespace)"
+  exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "$@"
+fi
+workers="${CNC_TEST_WORKERS:-3}"
+xdist=""
+if [ "$workers" != 0 ]; then xdist="-n $workers --dist loadfile"; fi
+exec unshare -n bash -c '
+ip link set lo up
+echo "== pytest src/*/test (in a loopback-only network namespace, workers: $1)"
+python -m pytest $2 src/*/test; packages=$?
+echo "== pytest test (graph tests, one process)"
+python -m pytest test; graph=$?
+[ "$packages" = 0 ] && [ "$graph" = 0 ]' _ "$workers" "$xdist"

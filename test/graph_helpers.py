@@ -69,8 +69,28 @@ def write_scenario(path: Path, scenario: dict[str, Any]) -> Path:
     return path
 
 
+#: SCHED_FIFO priority of the node processes of a real-time test run (the deployment's measure,
+#: docs/deployment.md): without it any other load on the machine (another job, the package
+#: tests' workers when run at the same time) stalls a real-time loop for tens of milliseconds
+#: and trips its following-error limit. Below cyclictest's 90.
+TEST_FIFO_PRIORITY = 60
+
+
+def runs_in_real_time(scenario: dict[str, Any], extra: tuple[str, ...]) -> bool:
+    """True when ``cnc run`` with ``scenario`` and the options ``extra`` runs on the wall clock."""
+    if "--mode" in extra:
+        return extra[extra.index("--mode") + 1] == "realtime"
+    return scenario.get("mode") == "realtime" or bool(scenario.get("hal"))
+
+
 def start_job(scenario: dict[str, Any], run_dir: Path, *extra: str) -> subprocess.Popen[str]:
+    """Start ``cnc run`` of ``scenario`` in ``run_dir``; real time at SCHED_FIFO (see above).
+
+    A scenario with its own ``realtime`` key keeps it (a test of the plain scheduler says so).
+    """
     run_dir.mkdir(parents=True, exist_ok=True)
+    if runs_in_real_time(scenario, extra) and "realtime" not in scenario:
+        scenario = {**scenario, "realtime": {"fifo_priority": TEST_FIFO_PRIORITY}}
     path = write_scenario(run_dir / "scenario.yaml", scenario)
     return subprocess.Popen([str(CNC), "run", str(path), "--out", str(run_dir), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -164,7 +164,7 @@ def test_view_channels_match_the_topics_at_the_same_sample(tmp_path: Path,
                 process.wait()
     assert set(messages) == CHANNELS, f"channels received: {sorted(messages)}"
     trace = np.load(tmp_path / "run" / "trace.npz")
-    _check_axes(messages, record)
+    _check_axes(messages, record, len(trace["k"]))
     _check_contour(messages, record, trace["contour_error_um"])
     _check_law(messages["/cnc/view/law"])
     statuses = [s for m in messages["/cnc/view/diagnostics"] for s in m["status"]]
@@ -173,20 +173,21 @@ def test_view_channels_match_the_topics_at_the_same_sample(tmp_path: Path,
     assert contour, "the monitor's running statuses were not forwarded"
 
 
-def _check_axes(messages: dict[str, list[Any]], record: TopicRecord) -> None:
+def _check_axes(messages: dict[str, list[Any]], record: TopicRecord, n_samples: int) -> None:
     for i, axis in enumerate(AXES):
         frames = messages[f"/cnc/view/axis/{axis}"]
         ks = [f["k"] for f in frames]
         assert ks == sorted(set(ks))
         assert all(k % EVERY == 0 for k in ks), "frames must be the decimated samples"
-        # The test-side node subscribes to /cnc/joint_states only once the plant runs (see
-        # TopicRecord) and may match the writers after the view did: coverage counts from its
-        # first recorded sample.
+        # The view shows (nearly) every decimated sample of the run from the client's start.
+        shown = len(range(ks[0], n_samples, EVERY))
+        assert len(frames) >= 0.8 * shown, (len(frames), shown)
+        # Compared where the test-side node saw the same sample: it subscribes to
+        # /cnc/joint_states only once the plant runs (see TopicRecord), may match the writers
+        # after the view did, and its Python callbacks can fall behind on a loaded machine.
         seen = [f for f in frames if f["k"] in record.states and f["k"] in record.reference
                 and (axis, f["k"]) in record.commands]
         assert len(seen) > 20
-        first = min(record.states)
-        assert len(seen) >= 0.8 * len([f for f in frames if f["k"] >= first])
         for frame in seen:
             k = frame["k"]
             assert frame["time_s"] == pytest.approx(k * TS, abs=1e-12)

@@ -67,8 +67,10 @@ def _start(tmp_path: Path, node: Node,
 
     for axis in AXES:
         node.create_subscription(JointState, f"/cnc/{axis}/command", keep(axis), 10000)
-    # Real time does not wait for discovery: four circles (15 s) leave time for it.
-    circles = 4 if mode == "realtime" else 2
+    # Real time does not wait for discovery: four circles (15 s) leave time for it. Lockstep
+    # runs faster than the wall clock: three circles leave time for two switches on a loaded
+    # machine (the second must reach the axes before the program ends).
+    circles = 4 if mode == "realtime" else 3
     scenario = {"name": f"atomic_switch_{mode}", "program": _program(circles), "machine": LINEAR,
                 "mode": mode}
     return commands, start_job(scenario, tmp_path / "run")
@@ -125,8 +127,10 @@ def test_one_request_switches_both_axes_at_the_same_sample(tmp_path: Path,
     outcome = switch_axes(node, "tseec", timeout=TIMEOUT_S)
     assert outcome.switched, outcome
     refuses, accepts, kp = _between_limits()
+    # A margin of 1 s: the cancellation of the axis that took it must arrive before k_s, also
+    # on a loaded machine.
     refused = switch_axes(node, "p", sets=[("kp", repr(kp))], timeout=TIMEOUT_S,
-                          validate=False)
+                          validate=False, margin=1.0)
     output = _finish(executor, process)
     node.destroy_node()
 

@@ -27,7 +27,9 @@ def test_killing_a_node_stops_the_graph_naming_it(tmp_path, node: str) -> None:
     assert process.returncode != 0
     assert f"node {node} died (killed by SIGKILL)" in output
     print(f"{node}: graph stopped {stopped_after:.2f} s after the kill")
-    assert stopped_after < 2.0, f"graph took {stopped_after:.2f} s to stop"
+    # A hang guard, not the time to a safe stop (the plant's, in the fault catalogue): the
+    # launcher polls its children, and on a loaded machine stopping takes a few seconds.
+    assert stopped_after < 5.0, f"graph took {stopped_after:.2f} s to stop"
     assert processes_mentioning(str(run_dir)) == []  # no orphans
 
 
@@ -47,7 +49,9 @@ def test_a_silent_axis_is_a_plant_fault_naming_it(tmp_path) -> None:
 
 def test_ctrl_c_stops_the_graph_cleanly(tmp_path) -> None:
     run_dir = tmp_path / "run"
-    process = start_job({"name": "interrupt", "program": LONG}, run_dir)
+    # Real time: the run lasts its 3.9 s of wall clock, so the interrupt surely lands mid-run
+    # (a lockstep run may finish first on a fast machine).
+    process = start_job({"name": "interrupt", "program": LONG, "mode": "realtime"}, run_dir)
     read_until(process, "every axis answered sample 0, running", timeout=60.0)
     os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in the terminal does
     output, _ = process.communicate(timeout=30.0)

@@ -20,8 +20,10 @@ LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
 
 
 def _param(*words: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(CNC), "param", *words], capture_output=True, text=True,
-                          timeout=60, check=False)
+    # A new process discovers the graph anew: seconds, more on a loaded machine (the suite runs
+    # on several workers); the default wait of the command line is 15 s.
+    return subprocess.run([str(CNC), "param", "--timeout", "45", *words], capture_output=True,
+                          text=True, timeout=90, check=False)
 
 
 def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:

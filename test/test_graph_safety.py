@@ -73,7 +73,9 @@ def test_an_unstable_law_trips_the_following_error_limit_and_stops_safely(
         tmp_path: Path, ros_context: Context) -> None:
     run_dir = tmp_path / "run"
     process = start_job({"name": "unstable", "program": LINE, "mode": "realtime",
-                         "gains": {"x": 8.0, "y": 8.0},
+                         # Within the real-time check's damping limit on the model (7.5 and
+                         # 8.7 V/mm), unstable on an X drive three times stronger.
+                         "gains": {"x": 7.0, "y": 7.0},
                          "machine": {"x.gain_scale": 3.0, "quantization": 0.0}}, run_dir)
     node = Node("safety_listener", context=ros_context)
     recorder = Recorder(node)

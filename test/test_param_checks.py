@@ -4,6 +4,8 @@ node runner's refusal of undeclared start-up overrides (one graph test)."""
 
 from __future__ import annotations
 
+import math
+import re
 import subprocess
 from typing import TYPE_CHECKING
 
@@ -14,9 +16,16 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from cnc_axis_control.settings import node_specs
 from cnc_common.ros_interface import descriptor_of, undeclared_overrides
+from cnc_interpolator.errors import PathError
 from cnc_sim_plant.config import plant_specs
 from cnc_tools.launching.param_check import check_node_parameters, node_table
-from cnc_tools.launching.scenario import ScenarioError, node_parameters, scenario_from_dict
+from cnc_tools.launching.scenario import (
+    MAX_VELOCITY,
+    ScenarioError,
+    load_scenario,
+    node_parameters,
+    scenario_from_dict,
+)
 from cnc_tools.params.values import ParamValueError, coerce, describe, unknown_names, value_for
 
 if TYPE_CHECKING:
@@ -167,3 +176,16 @@ def test_a_node_refuses_an_undeclared_p_override(tmp_path: Path) -> None:
     assert ("plant: undeclared parameter override(s) 'min_subscriber' (did you mean "
             "'min_subscribers'?)") in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_a_feedrate_beyond_the_axis_speed_limit_is_refused_before_motion(tmp_path: Path) -> None:
+    # Written as a user writes it: 1.0e9 (ROS and YAML 1.2 read a number; PyYAML alone a string).
+    scenario = tmp_path / "fast.yaml"
+    scenario.write_text("name: fast\nprogram:\n  feedrate: 1.0e9\n  acceleration: 1000.0\n"
+                        "  segments: [{type: line, start: [0, 0], end: [10, 5]}]\n")
+    limit = MAX_VELOCITY[0]
+    speed = 1.0e9 / 60.0 * 10.0 / math.hypot(10.0, 5.0)  # the X share of the path feed
+    with pytest.raises(PathError, match="^" + re.escape(
+            f"segment 0 (line): feedrate 1e+09 mm/min drives axis x at {speed:g} mm/s, "
+            f"above its speed limit {limit:g} mm/s")):
+        load_scenario(scenario)

@@ -7,6 +7,7 @@ import pytest
 from cnc_axis_control.gains import kp_stability_limit
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.settings import node_specs
+from cnc_axis_control.switching import LATE, request_problem
 from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_common.transfer_function import TransferFunction
 from cnc_tools.params.switch import (
@@ -92,3 +93,15 @@ def test_the_report_names_each_refusing_axis_and_the_cancelled_ones() -> None:
     assert code == 1
     assert "axis y: kp=60 is unstable" in text
     assert "cancelled the switch at sample 800 on axes x" in text
+
+
+def test_a_late_switch_sample_is_recognised_for_a_retry() -> None:
+    # The node's refusal of a k_s it has already answered is what `cnc switch` retries on
+    # (with the margin doubled); other refusals are final.
+    late = request_problem("x", requested=100, pending=None, newest=120)
+    assert late is not None
+    assert LATE in late
+    scheduled = request_problem("x", requested=None, pending=300, newest=120)
+    assert scheduled is not None
+    assert LATE not in scheduled
+    assert request_problem("x", requested=121, pending=None, newest=120) is None

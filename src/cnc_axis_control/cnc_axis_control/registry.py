@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws import feedforward, ismc, p, stiction, tseec, zpetc
+from cnc_axis_control.laws.robustness import robustness_problem
 from cnc_common.interface import ParamSpec, merge_specs
 
 if TYPE_CHECKING:
@@ -35,7 +36,12 @@ def law_params() -> list[ParamSpec]:
 
 
 def switch_problem(name: str, context: LawContext) -> str | None:
-    """Return why law ``name`` cannot run in ``context``, or None when it can."""
+    """Return why law ``name`` cannot run in ``context``, or None when it can.
+
+    After the law's own validator, every law with a model passes the one robustness check of
+    its linear feedback: stable at delay d, and in real time stable and damped at d and d + 1
+    (:func:`~cnc_axis_control.laws.robustness.robustness_problem`).
+    """
     spec = LAWS.get(name)
     if spec is None:
         return f"controller {name!r} is unknown; valid controllers: {', '.join(LAWS)}"
@@ -45,7 +51,11 @@ def switch_problem(name: str, context: LawContext) -> str | None:
     if context.preview < spec.min_preview:
         return (f"controller {name!r} needs a preview of {spec.min_preview} samples, "
                 f"the node has {context.preview}")
-    return spec.validate(context)
+    problem = spec.validate(context)
+    if problem is not None or context.model is None:
+        return problem
+    return robustness_problem(name, context.axis, context.model, spec.feedback(context),
+                              realtime=context.realtime)
 
 
 def build_law(name: str, context: LawContext) -> AxisController:

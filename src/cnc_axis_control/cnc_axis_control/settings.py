@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from collections.abc import Mapping
 
 __all__ = [
+    "MODES",
     "AxisSettings",
     "ModelSettings",
     "SwitchSettings",
@@ -35,6 +36,9 @@ __all__ = [
     "context_of",
     "node_specs",
 ]
+
+MODES = ("lockstep", "realtime")
+"""The values of the axis node's ``mode`` (the plant's execution mode)."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +76,12 @@ class AxisSettings:
     ts: float = setting(TABLE_A2_TS, "Sample time of the position loop.", "s", 1e-5, 1.0,
                         read_only=True)
     controller: str = setting("p", "Control law; can be switched live.", choices=law_names())
+    mode: str = setting(
+        "lockstep", "Execution mode of the plant, set by the launcher: in lockstep every "
+        "command is applied at its sample; in realtime some reach the machine one period late "
+        "(delay d + 1), so every law is checked stable and damped at d and d + 1 and ISMC runs "
+        "its real-time design.", choices=MODES, read_only=True,
+    )
     preview: int = setting(20, "Future reference samples the node waits for beyond k.",
                            "samples", 0, 10000, read_only=True)
     model: ModelSettings = field(default_factory=ModelSettings, metadata=GROUP)
@@ -129,7 +139,7 @@ def context_of(settings: AxisSettings) -> LawContext:
     except ModelError as error:
         raise ControllerError(f"axis {settings.axis}: {error}") from error
     return LawContext(axis=settings.axis, ts=settings.ts, settings=settings.law, model=model,
-                      preview=settings.preview)
+                      preview=settings.preview, realtime=settings.mode == "realtime")
 
 
 def context_from_values(values: Mapping[str, object]) -> LawContext:

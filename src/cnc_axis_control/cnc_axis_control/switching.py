@@ -54,6 +54,10 @@ class ScheduledSwitch(Generic[T]):
     change: T
 
 
+LATE = "which the axis"
+"""Words of the refusal of a switch sample that came too late (``cnc switch`` retries then)."""
+
+
 def request_problem(axis: str, *, requested: int | None, pending: int | None,
                     newest: int) -> str | None:
     """Return why a parameter call cannot be taken now, or None when it can.
@@ -72,8 +76,8 @@ def request_problem(axis: str, *, requested: int | None, pending: int | None,
     if requested < NOW:
         return f"axis {axis}: {AT_SAMPLE}={requested} must be {NOW} (now) or a sample index >= 0"
     if requested != NOW and requested <= newest:
-        return (f"axis {axis}: {AT_SAMPLE}={requested} is not after sample {newest}, which the "
-                f"axis has already answered; schedule the switch further ahead (a larger margin)")
+        return (f"axis {axis}: {AT_SAMPLE}={requested} is not after sample {newest}, {LATE} "
+                f"has already answered; schedule the switch further ahead (a larger margin)")
     return None
 
 

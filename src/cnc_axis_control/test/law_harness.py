@@ -28,6 +28,7 @@ from cnc_sim_plant.physical_fit import default_axis_params
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
+    from cnc_common.machine import SampledMachine
     from cnc_interpolator.geometry import Program
     from cnc_sim_plant.dynamics import AxisDynamics
 
@@ -39,20 +40,22 @@ LINEAR = MeasurementChain(saturation=math.inf, quantization=0.0)
 ENCODER = MeasurementChain(saturation=10.0, quantization=0.001)  # 1 BLU = 1 um, +-10 V DAC
 
 
-def context(axis: str, **params: object) -> LawContext:
+def context(axis: str, *, realtime: bool = False, **params: object) -> LawContext:
     """Return the law context of ``axis``: default settings, matched Kp, Table A.2 model.
 
-    ``params`` override settings by parameter name (``**{"tseec.gain": 0.5}``).
+    ``params`` override settings by parameter name (``**{"tseec.gain": 0.5}``); ``realtime``
+    is the axis node's ``mode: realtime``.
     """
     settings = replace_values(LawSettings(), {"kp": KP[axis], **params})
-    return LawContext(axis, TS, settings, MODELS[axis], PREVIEW)
+    return LawContext(axis, TS, settings, MODELS[axis], PREVIEW, realtime=realtime)
 
 
-def laws(name: str, per_axis: Mapping[str, Mapping[str, object]] | None = None,
-         **params: object) -> dict[str, AxisController]:
+def laws(name: str, per_axis: Mapping[str, Mapping[str, object]] | None = None, *,
+         realtime: bool = False, **params: object) -> dict[str, AxisController]:
     """Return law ``name`` for both axes (``per_axis`` overrides per axis)."""
     extra = per_axis or {}
-    return {a: build_law(name, context(a, **{**params, **extra.get(a, {})})) for a in MODELS}
+    return {a: build_law(name, context(a, realtime=realtime, **{**params, **extra.get(a, {})}))
+            for a in MODELS}
 
 
 def linear_machine(gain: Mapping[str, float] | None = None) -> Machine:
@@ -61,6 +64,41 @@ def linear_machine(gain: Mapping[str, float] | None = None) -> Machine:
     axes = {a: DiscreteAxis([c * scale.get(a, 1.0) for c in v["b"]], v["a"], TABLE_A2_DELAY)
             for a, v in TABLE_A2.items()}
     return Machine(axes, chains=dict.fromkeys(TABLE_A2, LINEAR), ts=TS)
+
+
+def delayed_linear_machine(extra: int) -> Machine:
+    """Return the Table A.2 machine with ``extra`` samples more delay than the laws' model."""
+    axes = {a: DiscreteAxis(v["b"], v["a"], TABLE_A2_DELAY + extra) for a, v in TABLE_A2.items()}
+    return Machine(axes, chains=dict.fromkeys(TABLE_A2, LINEAR), ts=TS)
+
+
+class LateMachine:
+    """A machine whose axes get some commands one period late, as a real-time plant does.
+
+    In real time the plant applies each axis's newest command at every tick
+    (:meth:`cnc_sim_plant.lockstep.CommandGate.take_latest`): when u(k) of an axis is late,
+    u(k-1) is applied again at sample k (and u(k) is superseded by u(k+1) if that one is in
+    time). Each axis's command is late with probability ``late`` per sample, drawn from a
+    seeded generator; ``late = 1`` is exactly one sample more delay.
+    """
+
+    def __init__(self, inner: Machine, *, late: float, seed: int = 7) -> None:
+        self.inner = inner
+        self.axis_names = inner.axis_names
+        self.ts = inner.ts
+        self.late = late
+        self._rng = np.random.default_rng(seed)
+        self._previous = [0.0] * len(inner.axis_names)
+
+    def measure(self) -> tuple[list[float], list[float]]:
+        return self.inner.measure()
+
+    def advance(self, commands: list[float]) -> list[float]:
+        late = self._rng.random(len(commands)) < self.late
+        applied = [old if is_late else new
+                   for old, new, is_late in zip(self._previous, commands, late, strict=True)]
+        self._previous = list(commands)
+        return self.inner.advance(applied)
 
 
 class RecordingMachine(Machine):
@@ -97,7 +135,7 @@ def reference_of(traj: SampledTrajectory) -> np.ndarray:
     return np.stack([traj.position, traj.velocity, traj.acceleration])
 
 
-def run(lawset: Mapping[str, AxisController], machine: Machine, program: Program, *,
+def run(lawset: Mapping[str, AxisController], machine: SampledMachine, program: Program, *,
         switches: tuple[Switch, ...] = ()) -> tuple[ClosedLoopRun, SampledTrajectory]:
     """Run ``program`` through the closed loop; returns the run and the trajectory."""
     traj = sample_program(program, dt=TS)

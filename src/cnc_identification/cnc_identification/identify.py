@@ -20,6 +20,19 @@ Pipeline (sections A.4, A.3, A.5, A.6):
    on the Y axis, whose b2 is 1.8 % of b0: with d = 2 the estimated :math:`b_0 \approx 0`
    and the fit is statistically as good; the leading-coefficient rule settles it.)
 5. post-process the selected estimate: :math:`B = B_1/\alpha`, :math:`A = A_1(1-q^{-1})`.
+6. with ``refine`` (the planned experiments): refine the best model of *every* delay with
+   the output-error criterion (:func:`.output_error.refine_output_error`) and keep the delay
+   whose refined model leaves the smallest residual -- the maximum-likelihood choice, since
+   every delay has the same number of coefficients (:func:`select_refined`). The validation
+   rule of step 4 is a whiteness test: on a long, strongly excited record its threshold
+   :math:`\beta/\sqrt N` is so tight that any small structure error fails it for every
+   delay, and the fallback ranking by :math:`\max|R_N|` can then pick a delay whose
+   residual is far larger (measured on the physical drive, frictionless, Kp = 4.28 V/mm,
+   ±0.5 mm, N = 7445: no delay passes, the ranking picks d = 4 with R(0) 300 times that of
+   d = 3 and a frequency response 6-8 % off the drive's linearization; the refined residuals
+   are 14-16 µm at d = 4, 0.5-0.7 µm at d = 3 and 0.35 µm, the noise level, at d = 2,
+   whose model is within 0.04 % up to 50 Hz: the drive's delay of 1.55-1.69 ms leaves a
+   small q^-2 term).
 """
 
 from __future__ import annotations
@@ -404,12 +417,45 @@ def identify_axis(
     data = preprocess(u, y, ts=ts, controller=controller, reference=reference,
                       resolution=resolution, min_quantization_steps=min_quantization_steps)
     selection = select_delay(data, delays=delays, methods=methods, options=options)
-    model = candidate_model(selection.best, alpha=data.alpha, ts=float(ts))
-    model, uncertainty = model_uncertainty(model, u, y, refine=options.refine)
+    if options.refine:
+        selection, model, uncertainty = select_refined(selection, u, y, alpha=data.alpha,
+                                                       ts=float(ts))
+    else:
+        model = candidate_model(selection.best, alpha=data.alpha, ts=float(ts))
+        model, uncertainty = model_uncertainty(model, u, y, refine=False)
     return IdentificationResult(model=model, selected=selection.best,
                                 candidates=selection.candidates, delay_selection=selection,
                                 alpha=data.alpha, n_samples=data.n_samples, data=data,
                                 uncertainty=uncertainty)
+
+
+def select_refined(selection: DelaySelection, u: ArrayLike, y: ArrayLike, *, alpha: float,
+                   ts: float) -> tuple[DelaySelection, DiscreteModel, ModelUncertainty | None]:
+    """Refine the best model of every delay; keep the smallest output-error residual.
+
+    Step 6 of the module docstring. A delay whose refinement fails (record too short,
+    singular information) is not a candidate; when every one fails, the validation rule's
+    delay stays, unrefined.
+
+    Returns:
+        The selection (its ``delay`` and ``best`` replaced), the refined model and its
+        uncertainty.
+    """
+    refined: dict[int, tuple[DiscreteModel, ModelUncertainty]] = {}
+    for delay, cand in selection.best_per_delay().items():
+        if not cand.ok:
+            continue
+        model, spread = model_uncertainty(candidate_model(cand, alpha=alpha, ts=ts), u, y,
+                                          refine=True)
+        if spread is not None:
+            refined[delay] = (model, spread)
+    if not refined:
+        model = candidate_model(selection.best, alpha=alpha, ts=ts)
+        return selection, model, None
+    delay = min(refined, key=lambda d: refined[d][1].noise_std)
+    best = selection.best_per_delay()[delay]
+    model, spread = refined[delay]
+    return dataclasses.replace(selection, delay=delay, best=best), model, spread
 
 
 def model_uncertainty(model: DiscreteModel, u: ArrayLike, y: ArrayLike, *, refine: bool
@@ -462,4 +508,5 @@ __all__ = [
     "rank_candidates",
     "run_candidate",
     "select_delay",
+    "select_refined",
 ]

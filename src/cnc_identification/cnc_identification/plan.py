@@ -257,7 +257,11 @@ class Reference:
 
 
 class AxisRecord:
-    """u(k) and y(k) of one axis over its PRBS window, filled sample by sample."""
+    """u(k) and y(k) of one axis over its PRBS window, filled sample by sample.
+
+    Also y(k) over the standstill before the PRBS, whose spread is the measurement noise
+    measured before the experiment (:attr:`standstill_std`).
+    """
 
     def __init__(self, window: AxisWindow) -> None:
         """Start an empty record of ``window`` (NaN until a sample arrives)."""
@@ -265,7 +269,19 @@ class AxisRecord:
         n = window.stop - window.start
         self.u = np.full(n, np.nan)
         self.y = np.full(n, np.nan)
+        self.still = np.full(window.start - window.settle, np.nan)
         self._seen = np.zeros((2, n), dtype=bool)
+
+    @property
+    def standstill_std(self) -> float | None:
+        """Standard deviation of y over the standstill [mm] (None: samples missing).
+
+        With an encoder coarser than the noise this is the noise as the quantizer lets it
+        through (it depends on where in its step the axis rests).
+        """
+        if self.still.size < 2 or bool(np.isnan(self.still).any()):
+            return None
+        return float(np.std(self.still, ddof=1))
 
     def _put(self, row: int, k: int, value: float) -> None:
         i = k - self.window.start
@@ -278,7 +294,9 @@ class AxisRecord:
         self._put(0, k, float(command))
 
     def offer_position(self, k: int, position: float) -> None:
-        """Store y(k) [mm]."""
+        """Store y(k) [mm] (in the PRBS window, or in the standstill before it)."""
+        if self.window.settle <= k < self.window.start:
+            self.still[k - self.window.settle] = float(position)
         self._put(1, k, float(position))
 
     @property

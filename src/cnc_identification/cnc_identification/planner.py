@@ -21,14 +21,40 @@ for the small ones (:func:`.uncertainty.coefficient_scale`).
 
 **Amplitude.** The largest amplitude the limits admit (the experiment's own admissibility
 rule :func:`.experiment.check_plan`: a step of 2a gives a following error 2a and a command
-2 Kp a; the travel: a times the largest excursion of the unit-amplitude response). The
-largest amplitude also makes the experiment *friction-robust*: on a drive with Coulomb
-friction a small PRBS spends its time in stick-slip at every reversal, which biases the
-linear model (15-19 % in frequency response at ±0.1 mm on the physical drive, 3-4 % at
-±0.5 mm); ``min_amplitude`` sets a floor the plan must reach, else it is refused.
+2 Kp a; the travel: a times the largest excursion of the unit-amplitude response; the drive's
+linear range: a times the largest command change :math:`\max_k|u(k) - u(k-1)|` of the
+unit-amplitude response must stay below ``max_command_step``).
+
+**Bias, not only variance.** The bound is the spread of an *unbiased* estimate; the
+planned model is only as good as the record is linear and of the model's structure. Three
+sources of bias were measured on the physical drive (its exact sampled linearization is of
+order 4, with a small q^-2 term; 0.2 µm noise, 1 µm encoder), against its linearization up
+to 50 Hz:
+
+* *Structure.* The best (2, 2) output-error fit to the linearization, noise-free, in the
+  identification loop, is within 0.14-0.35 % for every Kp from 0.5 to 4.28 V/mm and every
+  PRBS clock (so the loop's frequency weighting does not matter): the (2, 2) structure is
+  not what limits the planned experiment.
+* *Torque limit.* A command step Δu asks the drive's velocity loop for a torque
+  :math:`\beta K_{p,v} g\,\Delta u` at once; beyond its limit (3.9 N m: 1.39 V on X, 1.17 V on
+  Y) the drive saturates and the record is no longer linear. The matched-gain design
+  (Kp = 4.28 V/mm, ±0.5 mm, steps of 4.3 V) gives 118-127 % (frictionless), and 0.05 % at
+  ±0.12 mm (1.03 V); Kp = 2.14 at ±0.3 mm (1.28 V) is fine on X (0.05 %) and 20 % on Y.
+  ``max_command_step`` is that linear range (``cnc identify`` derives it from the drive's
+  parameters); by default it is unlimited (a linear plant).
+* *Friction.* A drive with Coulomb friction sticks at reversals: ±0.1 mm gives 15-19 %,
+  ±0.5 mm 3-5 % -- with the PRBS clocked every 2 or 3 samples; clocked every sample the
+  axis reverses so often that ±0.5 mm still gives 4-6.5 %. ``min_amplitude`` (mm) and
+  ``min_divider`` set the floors the design must reach (defaults: none). A velocity offset
+  under the PRBS that keeps the axis from ever reversing would remove this bias, but it
+  must exceed the PRBS's own peak velocity for the whole record: every plan states the
+  travel it would need (:attr:`Plan.reversal_free_travel`, hundreds of millimetres for a
+  ±0.5 mm PRBS of several seconds against a travel limit of 2 mm), so the offset is not
+  built; the amplitude and clock floors are the friction measure.
 
 **Choice.** Among the designs whose bound meets the request within the duration limit, the
-shortest N (then the smaller bound) wins. When none does, the plan says which limit makes
+shortest N (then the smaller bound) wins. The variance decides among the designs; the bias
+limits above decide which designs are candidates. When none does, the plan says which limit makes
 the request impossible and the best accuracy reachable within the limits.
 
 **Presets.** ``thesis``: the experiment of section A.6 (Kp = 1 V/mm, n = 9, p = 2,
@@ -38,7 +64,7 @@ the request impossible and the best accuracy reachable within the limits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -65,6 +91,7 @@ __all__ = [
     "judge",
     "plan_experiment",
     "predicted_std",
+    "reversal_free_travel",
 ]
 
 #: Loop gains K = Kp Kv [1/s] of the matched candidates (besides the thesis's Kp = 1 V/mm).
@@ -137,6 +164,9 @@ class PlanLimits:
         max_command: Largest |u| [V].
         max_duration: Largest PRBS duration N Ts per axis [s].
         min_amplitude: Smallest admissible PRBS amplitude [mm] (friction floor; 0: none).
+        max_command_step: Largest command change between two samples [V] the drive follows
+            linearly (its torque or current limit over its torque per volt; inf: none).
+        min_divider: Smallest PRBS clock divider p (friction floor; 1: none).
     """
 
     max_excursion: float = 2.0
@@ -144,6 +174,8 @@ class PlanLimits:
     max_command: float = 10.0
     max_duration: float = 60.0
     min_amplitude: float = 0.0
+    max_command_step: float = math.inf
+    min_divider: int = 1
 
     def __post_init__(self) -> None:
         """Positive finite limits."""
@@ -154,6 +186,11 @@ class PlanLimits:
         if not math.isfinite(self.min_amplitude) or self.min_amplitude < 0.0:
             raise ConfigurationError("plan limit min_amplitude", self.min_amplitude, ">= 0",
                                      unit="mm")
+        if not self.max_command_step > 0.0:  # inf allowed, NaN refused
+            raise ConfigurationError("plan limit max_command_step", self.max_command_step,
+                                     "> 0", unit="V")
+        if self.min_divider < 1:
+            raise ConfigurationError("plan limit min_divider", self.min_divider, ">= 1")
 
     @property
     def safety(self) -> SafetyLimits:
@@ -200,6 +237,10 @@ class Plan:
         reason: Why the request is impossible ("" when feasible).
         names: Coefficient names.
         candidates: Designs evaluated.
+        reversal_free_travel: Per axis, the travel [mm] a constant-velocity offset under
+            the design's PRBS would need so that the axis never reverses
+            (:func:`reversal_free_travel`; not used: it exceeds any practical travel limit).
+        max_excursion: The travel limit of the plan [mm].
     """
 
     design: Design
@@ -214,6 +255,8 @@ class Plan:
     reason: str
     names: tuple[str, ...]
     candidates: int
+    reversal_free_travel: dict[str, float] = field(default_factory=dict)
+    max_excursion: float = math.inf
 
     @property
     def worst(self) -> float:
@@ -230,7 +273,8 @@ class Plan:
                 "noise_std_mm": self.noise_std, "names": list(self.names),
                 "std": {a: list(v) for a, v in self.std.items()},
                 "relative_std": {a: list(v) for a, v in self.relative_std.items()},
-                "predicted_worst": self.worst}
+                "predicted_worst": self.worst,
+                "reversal_free_travel_mm": dict(self.reversal_free_travel)}
 
     def lines(self) -> list[str]:
         """Human-readable plan with the predicted standard deviations."""
@@ -244,9 +288,31 @@ class Plan:
                        f"{1e3 * self.noise_std:.3g} um): "
                        + ", ".join(f"{n} {100 * self.n_sigma * r:.2f} %"
                                    for n, r in zip(self.names, rel, strict=True)))
+        if self.reversal_free_travel:
+            travel = max(self.reversal_free_travel.values())
+            out.append(f"  friction: the amplitude and the PRBS clock are the friction measure; "
+                       f"a velocity offset keeping the axis from reversing would need "
+                       f"{travel:.4g} mm of travel (limit {self.max_excursion:g} mm)")
         if not self.feasible:
             out.append(f"  {self.reason}")
         return out
+
+    def at_noise(self, noise_std: float) -> Plan:
+        """The same design judged at another noise level (the bound scales with σ exactly).
+
+        For a noise measured at standstill before the experiment.
+        """
+        if not noise_std > 0.0:
+            raise ConfigurationError("measurement noise sigma", noise_std, "> 0", unit="mm")
+        k = noise_std / self.noise_std
+        std = {a: tuple(k * x for x in v) for a, v in self.std.items()}
+        rel = {a: tuple(k * x for x in v) for a, v in self.relative_std.items()}
+        worst = self.n_sigma * max(max(r) for r in rel.values())
+        reason = "" if worst <= self.accuracy else (
+            f"at the noise {1e3 * noise_std:.3g} um the design reaches {100 * worst:.3g} %, "
+            f"not {100 * self.accuracy:.3g} %")
+        return replace(self, std=std, relative_std=rel, noise_std=noise_std,
+                       feasible=worst <= self.accuracy, reason=reason)
 
 
 def predicted_std(prior: Prior, design: Design, *, noise_std: float,
@@ -268,6 +334,19 @@ def predicted_std(prior: Prior, design: Design, *, noise_std: float,
     jac = np.column_stack(columns)[int(skip):]
     cov = noise_std**2 * np.linalg.inv(jac.T @ jac)
     return np.sqrt(np.diag(cov)[: prior.theta.size])
+
+
+def reversal_free_travel(prior: Prior, design: Design) -> float:
+    r"""Travel [mm] of a velocity offset :math:`v_0` that keeps the axis from reversing.
+
+    The axis moves at :math:`v_0 + \dot y_{PRBS}`; it never reverses when
+    :math:`v_0 \ge \max_k |y(k) - y(k-1)| / T_s` of the design's response on the prior
+    (the PRBS is symmetric), so the record needs :math:`v_0 N T_s` plus the span of the
+    PRBS response.
+    """
+    _, y = _response(prior, design)
+    speed = float(np.max(np.abs(np.diff(y)))) / prior.ts
+    return speed * design.length * prior.ts + float(np.ptp(y))
 
 
 def _response(prior: Prior, design: Design) -> tuple[FloatArray, FloatArray]:
@@ -308,10 +387,12 @@ def _max_amplitude(prior: Prior, kp: float, bits: int, divider: int,
                    limits: PlanLimits) -> tuple[float, str]:
     """Largest admissible amplitude [mm] and the limit that sets it."""
     unit = Design(kp, bits, divider, 1.0, max(prbs_period(bits, divider=divider), 200))
-    _, y = _response(prior, unit)
+    u, y = _response(prior, unit)
     bounds = {"following error": limits.max_following_error / 2.0,
               "command": limits.max_command / (2.0 * kp),
-              "travel": limits.max_excursion / max(float(np.max(np.abs(y))), 1e-12)}
+              "travel": limits.max_excursion / max(float(np.max(np.abs(y))), 1e-12),
+              "drive's linear range (command step)":
+                  limits.max_command_step / max(float(np.max(np.abs(np.diff(u)))), 1e-12)}
     name = min(bounds, key=lambda k: bounds[k])
     return math.floor(bounds[name] * 0.999 * 1e4) / 1e4, name  # 0.1 um below the limit
 
@@ -397,15 +478,21 @@ def _designs(priors: Mapping[str, Prior], limits: PlanLimits
     """Admissible (Kp, n, p, largest amplitude) designs, and why others were dropped."""
     gains = sorted({round(kp, 6) for p in priors.values() for kp in _gains(p)})
     gains = [kp for kp in gains if all(_stable_loop(p, kp) for p in priors.values())]
-    out, dropped = [], ""
+    out, dropped, largest_dropped = [], "", -1.0
+    if limits.min_divider > max(DIVIDERS):
+        dropped = (f"the friction floor min_divider {limits.min_divider} exceeds the largest "
+                   f"candidate divider {max(DIVIDERS)}")
     for kp in gains:
         for bits in BITS:
-            for divider in DIVIDERS:
+            for divider in (p for p in DIVIDERS if p >= limits.min_divider):
                 found = [_max_amplitude(p, kp, bits, divider, limits) for p in priors.values()]
                 amplitude, limit = min(found)
                 if amplitude < limits.min_amplitude:
-                    dropped = (f"the {limit} limit allows +-{amplitude:.4g} mm, below the "
-                               f"friction floor {limits.min_amplitude:.4g} mm")
+                    if amplitude > largest_dropped:  # name the closest miss
+                        largest_dropped = amplitude
+                        dropped = (f"the {limit} limit allows at most +-{amplitude:.4g} mm "
+                                   f"(Kp = {kp:.4g} V/mm), below the friction floor "
+                                   f"{limits.min_amplitude:.4g} mm")
                     continue
                 out.append((Design(kp, bits, divider, amplitude, 0), limit))
     return out, dropped
@@ -450,7 +537,8 @@ def plan_experiment(priors: Prior | Mapping[str, Prior], *, accuracy: float,
             fallback = longest
     if best is not None:
         return _plan(best, models, feasible=True, accuracy=accuracy, n_sigma=n_sigma,
-                     noise_std=noise_std, reason="", count=len(designs))
+                     noise_std=noise_std, reason="", count=len(designs),
+                     max_excursion=lim.max_excursion)
     if fallback is None:
         raise ConfigurationError("number of admissible designs", 0, ">= 1", relation="must be",
                                  hint=dropped or "the limits admit no experiment")
@@ -459,7 +547,8 @@ def plan_experiment(priors: Prior | Mapping[str, Prior], *, accuracy: float,
               f"{lim.max_duration:g} s and the {fallback.amplitude_limit} limit (amplitude "
               f"+-{fallback.design.amplitude:.4g} mm) the best is {100 * reached:.3g} %")
     return _plan(fallback, models, feasible=False, accuracy=accuracy, n_sigma=n_sigma,
-                 noise_std=noise_std, reason=reason, count=len(designs))
+                 noise_std=noise_std, reason=reason, count=len(designs),
+                 max_excursion=lim.max_excursion)
 
 
 def _key(cand: _Candidate) -> tuple[int, float]:
@@ -467,9 +556,12 @@ def _key(cand: _Candidate) -> tuple[int, float]:
 
 
 def _plan(cand: _Candidate, priors: Mapping[str, Prior], *, feasible: bool, accuracy: float,
-          n_sigma: float, noise_std: float, reason: str, count: int) -> Plan:
+          n_sigma: float, noise_std: float, reason: str, count: int,
+          max_excursion: float = math.inf) -> Plan:
     prior = next(iter(priors.values()))
-    return Plan(design=cand.design, feasible=feasible, accuracy=accuracy, n_sigma=n_sigma,
+    travel = {a: reversal_free_travel(p, cand.design) for a, p in priors.items()}
+    return Plan(reversal_free_travel=travel, max_excursion=max_excursion,
+                design=cand.design, feasible=feasible, accuracy=accuracy, n_sigma=n_sigma,
                 std={a: tuple(float(x) for x in v) for a, v in cand.std.items()},
                 relative_std={a: tuple(float(x) for x in v) for a, v in cand.relative.items()},
                 noise_std=noise_std, duration=cand.design.length * prior.ts,

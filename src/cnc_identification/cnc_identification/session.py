@@ -22,6 +22,11 @@ while the identification runs) -> ``ending`` (models out; the run ends
 :data:`ENDING_MARGIN` samples later) -> ``ended`` (every axis answered the last sample;
 the node exits once the plant has left, or after :data:`PLANT_EXIT_WAIT`).
 
+**Noise.** The standstill before each axis's PRBS (``settle`` samples, the axis held at its
+start) is recorded; its standard deviation is the noise measured before the experiment
+(``standstill_noise_mm`` of the axis, and a log line), against which ``cnc identify``
+re-judges a planned experiment (the bound scales with σ).
+
 **Faults.** A command sample outside the limits holds the reference from the first unsent
 sample (:class:`AbortRecord`), shortens the run, marks the axes not yet run as skipped and
 the running one as aborted. A record still incomplete past the last window marks its axis
@@ -173,6 +178,8 @@ class AxisStatus:
         summary: :func:`.report.summarize` of its identification.
         push: The push's answer (None: not pushed).
         return_error_mm: y - y(0) at the end of its return phase [mm].
+        standstill_noise_mm: Standard deviation of y over the standstill before its PRBS
+            [mm] (the noise measured before the experiment; None: not measured).
     """
 
     status: AxisOutcome = AxisOutcome.PENDING
@@ -180,12 +187,14 @@ class AxisStatus:
     summary: dict[str, Any] | None = None
     push: PushOutcome | None = None
     return_error_mm: float | None = None
+    standstill_noise_mm: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The results file's view (the key order of the file)."""
         return {"status": str(self.status), "error": self.error, "summary": self.summary,
                 "push": None if self.push is None else self.push.to_dict(),
-                "return_error_mm": self.return_error_mm}
+                "return_error_mm": self.return_error_mm,
+                "standstill_noise_mm": self.standstill_noise_mm}
 
 
 @dataclass(frozen=True)
@@ -477,9 +486,19 @@ class IdentificationSession:
             column = self.axes.index(axis)
             y = float(event.positions[column])
             record.offer_position(i, y)
+            if i == record.window.start - 1:
+                self._standstill_measured(axis, record)
             if i == record.window.end - 1 and self.reference is not None:
                 self.status[axis].return_error_mm = y - float(self.reference.start[column])
         self._publish_until(self._horizon(now, k))
+
+    def _standstill_measured(self, axis: str, record: AxisRecord) -> None:
+        """The standstill before the PRBS is over: its spread is the measured noise."""
+        sigma = record.standstill_std
+        self.status[axis].standstill_noise_mm = sigma
+        if sigma is not None:
+            self._log(f"axis {axis}: noise at standstill {1e3 * sigma:.3g} um (std of y "
+                      f"over {record.still.size} samples before the PRBS)")
 
     def _start(self, k: int, start: list[float]) -> None:
         self.base = k

@@ -108,3 +108,46 @@ def test_bad_requests_are_named():
         PlanLimits(max_duration=0.0)
     with pytest.raises(ConfigurationError, match="integrator"):
         Prior.from_model(AXES["X"].a1, AXES["X"].b, DELAY)
+
+
+def test_the_drive_linear_range_bounds_every_command_step():
+    """Reference: the command of the chosen design's loop on the prior, by lfilter."""
+    limits = PlanLimits(max_excursion=2.0, max_following_error=1.0, max_command=10.0,
+                        max_command_step=1.0, min_divider=2, max_duration=20.0)
+    plan = plan_experiment(PRIORS, accuracy=0.05, noise_std=NOISE, limits=limits)
+    d = plan.design
+    assert plan.feasible
+    assert d.divider >= 2
+    for axis in AXES.values():
+        r = prbs(d.bits, divider=d.divider, amplitude=d.amplitude, length=d.length)
+        rec = simulate_closed_loop_experiment(axis.a, axis.b, DELAY, r, kp=d.kp)
+        assert np.max(np.abs(np.diff(rec.u))) <= 1.0
+    unlimited = plan_experiment(PRIORS, accuracy=0.05, noise_std=NOISE, limits=LIMITS)
+    assert 2 * unlimited.design.kp * unlimited.design.amplitude > 1.0  # the limit did bind
+
+
+def test_a_divider_floor_beyond_the_candidates_is_refused():
+    with pytest.raises(ConfigurationError, match="min_divider 4 exceeds the largest"):
+        plan_experiment(PRIORS, accuracy=0.05, noise_std=NOISE,
+                        limits=PlanLimits(min_divider=4))
+
+
+def test_the_plan_at_another_noise_scales_exactly(planned):
+    """Reference: the planner's own bound at the other noise (the loop is linear)."""
+    again = planned.at_noise(2 * NOISE)
+    want = judge(PRIORS, planned.design, accuracy=0.01, noise_std=2 * NOISE)
+    for axis in PRIORS:
+        np.testing.assert_allclose(again.std[axis], want.std[axis], rtol=1e-9)
+    assert not again.feasible
+    assert "at the noise 0.4 um the design reaches" in again.reason
+
+
+def test_the_reversal_free_offset_travel_is_the_peak_speed_times_the_duration(planned):
+    """Reference: the speed of the loop's response by lfilter (simulate_closed_loop)."""
+    d = planned.design
+    for axis in AXES.values():
+        r = prbs(d.bits, divider=d.divider, amplitude=d.amplitude, length=d.length)
+        y = simulate_closed_loop_experiment(axis.a, axis.b, DELAY, r, kp=d.kp).y
+        want = np.max(np.abs(np.diff(y))) * d.length + np.ptp(y)
+        assert planned.reversal_free_travel[axis.name.lower()] == pytest.approx(want, rel=1e-6)
+        assert want > 100 * LIMITS.max_excursion  # why the offset is not built

@@ -292,3 +292,23 @@ def test_a_model_whose_band_is_unsafe_is_not_pushed():
     assert not any(isinstance(a, RequestPush) for a in actions)
     assert rig.session.status["x"].error == f"axis x: model not pushed: {refused['x']}"
     assert RequestPush("y", MODEL) in rig.feed(Identified("y", {"model": MODEL}, None))
+
+
+def test_the_noise_is_measured_at_standstill_before_each_prbs():
+    rig = _rig()
+    noise = np.random.default_rng(7).normal(0.0, 2e-4, 100)  # mm (seeded)
+    window = rig.session.plan.window("x")
+    seen = []
+    for i in range(window.start + 1):
+        rig.offset = float(noise[i])
+        if window.settle <= i < window.start:
+            seen.append(rig.y[0] + rig.offset)  # what the session measures at plan sample i
+        rig.sample()
+    rig.offset = 0.0
+    status = rig.session.status["x"]
+    assert status.standstill_noise_mm == pytest.approx(float(np.std(seen, ddof=1)), rel=1e-12)
+    assert any("axis x: noise at standstill" in a.text for a in rig.of(Log))
+    rig.run_until(Phase.COMPUTING)
+    document = rig.session.document(time="now")
+    assert document["axes"]["x"]["standstill_noise_mm"] == status.standstill_noise_mm
+    assert document["axes"]["y"]["standstill_noise_mm"] == pytest.approx(0.0, abs=1e-15)

@@ -40,7 +40,7 @@ from cnc_common.ros_interface import (
 )
 from cnc_common.table_a2 import TABLE_A2_TS
 from cnc_interpolator.errors import PathError
-from cnc_interpolator.limits import MachineLimits
+from cnc_interpolator.limits import MachineLimits, check_axis_speeds
 from cnc_interpolator.program_io import (
     describe_run,
     is_gcode_file,
@@ -65,8 +65,9 @@ SPECS = [
     ParamSpec("ignore_axes", "", "G-code axis letters whose words are dropped, comma "
               "separated (e.g. 'z' for 2-D programs with tool lifts); any other axis word is "
               "an error.", read_only=True),
-    ParamSpec("max_velocity", [250.0, 250.0], "Axis speed limits (X, Y) of G-code "
-              "programs.", "mm/s", 1e-3, 1e5, read_only=True),
+    ParamSpec("max_velocity", [250.0, 250.0], "Axis speed limits (X, Y): G-code programs "
+              "are planned within them; a YAML program whose feedrate exceeds them is "
+              "refused.", "mm/s", 1e-3, 1e5, read_only=True),
     ParamSpec("max_acceleration", [1000.0, 1000.0], "Axis acceleration limits (X, Y) of "
               "G-code programs.", "mm/s^2", 1e-3, 1e7, read_only=True),
     ParamSpec("max_jerk", [50000.0, 50000.0], "Axis jerk limits (X, Y) of G-code programs.",
@@ -108,6 +109,9 @@ class InterpolatorNode(GraphNode):
                 # A raw reference streams as recorded; a program file, if any, is its geometry.
                 self.program = load_program(path) if path else (
                     None if reference else standard_test_part())
+                if self.program is not None and not reference:
+                    check_axis_speeds(self.program,
+                                      tuple(self.get_parameter("max_velocity").value))
             if reference:
                 self._pos, self._vel, self._acc = load_reference(reference, axes=2)
             elif self.part is None:

@@ -20,10 +20,14 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from ._validation import check_positive
-from .geometry import Arc, Segment
+from .errors import PathError
+from .geometry import Arc, Program, Segment
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 __all__ = [
     "ARC_NORMAL_SHARE",
@@ -31,6 +35,8 @@ __all__ = [
     "STEP_JERK_SHARE",
     "MachineLimits",
     "PathLimits",
+    "axis_speed_peaks",
+    "check_axis_speeds",
     "path_limits",
     "path_limits_of",
 ]
@@ -142,3 +148,59 @@ def path_limits(segment: Segment, feed_mm_s: float, limits: MachineLimits) -> Pa
     if isinstance(segment, Arc):
         return path_limits_of((1.0, 0.0), segment.radius, feed_mm_s, limits)
     return path_limits_of(segment.direction, 0.0, feed_mm_s, limits)
+
+
+def _peak_share(segment: Segment) -> tuple[float, float]:
+    """The largest ``|T_x|`` and ``|T_y|`` of the unit tangent along ``segment``.
+
+    A line keeps its direction. An arc's tangent turns with the polar angle θ (``T`` is
+    ``(-sin θ, cos θ)`` up to sign): ``|T_x|`` peaks at 1 where the sweep passes θ = ±π/2,
+    ``|T_y|`` where it passes θ = 0 or π; elsewhere at an end of the sweep.
+    """
+    if not isinstance(segment, Arc):
+        length = segment.length()
+        dx, dy = segment.end[0] - segment.start[0], segment.end[1] - segment.start[1]
+        return abs(dx) / length, abs(dy) / length
+    if segment.is_full_circle or abs(segment.sweep) >= math.pi:
+        return 1.0, 1.0
+    low = min(segment.start_angle, segment.start_angle + segment.sweep)
+    high = max(segment.start_angle, segment.start_angle + segment.sweep)
+
+    def passes(angle: float) -> bool:  # some angle + n*pi lies in [low, high]
+        return math.floor((high - angle) / math.pi) >= math.ceil((low - angle) / math.pi)
+
+    ends = (low, high)
+    share_x = 1.0 if passes(math.pi / 2) else max(abs(math.sin(a)) for a in ends)
+    share_y = 1.0 if passes(0.0) else max(abs(math.cos(a)) for a in ends)
+    return share_x, share_y
+
+
+def axis_speed_peaks(program: Program) -> list[tuple[float, float]]:
+    """Per segment, the largest X and Y axis speeds (mm/s) its programmed feed asks for."""
+    peaks = []
+    for index, segment in enumerate(program.segments):
+        feed = program.segment_feedrate(index) / 60.0
+        share_x, share_y = _peak_share(segment)
+        peaks.append((feed * share_x, feed * share_y))
+    return peaks
+
+
+def check_axis_speeds(program: Program, velocity: Sequence[float]) -> None:
+    """Refuse a program whose feedrate would drive an axis past its speed limit.
+
+    Args:
+        program: A validated program (feedrates in mm/min).
+        velocity: Axis speed limits (X, Y) in mm/s.
+
+    Raises:
+        PathError: names the segment, the axis, the speed the feed asks for and the limit.
+    """
+    for index, peaks in enumerate(axis_speed_peaks(program)):
+        for axis, peak, limit in zip("xy", peaks, velocity, strict=True):
+            if peak > limit * (1.0 + 1e-12):
+                feed = program.segment_feedrate(index)
+                raise PathError(
+                    f"segment {index} ({program.segments[index].kind}): feedrate {feed:g} mm/min "
+                    f"drives axis {axis} at {peak:g} mm/s, above its speed limit {limit:g} mm/s "
+                    f"(max_velocity; this segment allows at most {limit * feed / peak:g} "
+                    "mm/min)")

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from cnc_common import yaml_io
 from cnc_interpolator.errors import PathError
 from cnc_interpolator.gcode import GcodeError, is_gcode_path, iter_gcode_file
 from cnc_interpolator.part_program import PlannedPart, plan_part
@@ -60,7 +61,7 @@ def load_program(path: str | Path) -> Program:
         raise PathError(f"program file {path} is G-code: it is planned with load_part, not "
                         "read as a YAML/JSON program")
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml_io.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as error:
         raise PathError(f"program file {path}: {error}") from error
     if not isinstance(data, Mapping):

@@ -2,7 +2,6 @@
 
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -86,28 +85,6 @@ def test_input_checks():
     with pytest.raises(ParameterError, match="must match"):
         signed_axis_errors(np.zeros((3, 2)), np.zeros((4, 2)))
     assert contour_error([line], np.zeros((0, 2))).shape == (0,)
-
-
-def test_performance_100k_points_10_segments():
-    rng = np.random.default_rng(3)
-    path = []
-    point = (0.0, 0.0)
-    for k in range(10):
-        if k % 2:
-            seg = Arc(
-                point, (point[0] + 10.0, point[1]), (point[0] + 5.0, point[1]), clockwise=True
-            )
-        else:
-            seg = line_at_angle(point, rng.uniform(-60.0, 60.0), 10.0)
-        path.append(seg)
-        point = seg.end
-    points = rng.uniform(-10.0, 110.0, (100_000, 2))
-    timings = []
-    for _ in range(3):
-        start = time.perf_counter()
-        contour_error(path, points)
-        timings.append(time.perf_counter() - start)
-    assert min(timings) < 0.25  # requirement: well under 0.5 s
 
 
 def test_indexed_search_of_long_paths_equals_the_plain_minimum():

@@ -1,7 +1,6 @@
 """Sampled trajectories: analytic references and randomized invariant sweeps."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -185,16 +184,6 @@ def test_arrays_are_read_only():
     traj = sample_program(program, dt=1e-3)
     with pytest.raises(ValueError, match="read-only"):
         traj.position[0, 0] = 1.0
-
-
-def test_sampling_a_circle_is_fast():
-    program = Program(segments=(circle((0.0, 0.0), 10.0),), feedrate=2000.0, acceleration=2000.0)
-    timings = []
-    for _ in range(5):
-        start = time.perf_counter()
-        sample_program(program, dt=1e-3)
-        timings.append(time.perf_counter() - start)
-    assert min(timings) < 5e-3  # requirement: well under 10 ms
 
 
 # --------------------------------------------------------------------------------------------

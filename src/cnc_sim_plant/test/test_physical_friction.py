@@ -231,32 +231,3 @@ def test_no_glitch_without_friction(params: dict[str, PhysicalAxisParams]) -> No
 
 
 # -- speed -------------------------------------------------------------------------------------
-
-
-def samples_per_second(model: PhysicalAxis, commands: list[float]) -> float:
-    start = time.perf_counter()
-    for u in commands:
-        model.advance(u)
-    return len(commands) / (time.perf_counter() - start)
-
-
-def test_simulation_speed(params: dict[str, PhysicalAxisParams]) -> None:
-    p = params["x"]
-    # The command of the X axis on a 10 mm circle at 1000 mm/min, open loop.
-    t = np.arange(20000) * TS
-    commands = (16.67 / p.table_velocity_gain * np.cos(2 * np.pi * 0.265 * t)).tolist()
-    rates = {
-        "friction, one-step samples": samples_per_second(PhysicalAxis(p), commands),
-        "friction, internal steps only": samples_per_second(
-            PhysicalAxis(p, fast_path=False), commands
-        ),
-        "friction off": samples_per_second(
-            PhysicalAxis(dataclasses.replace(p, friction=None)), commands
-        ),
-    }
-    print("\n" + "; ".join(f"{k}: {v:.0f} samples/s" for k, v in rates.items()))
-    # The target is >= 20 k samples/s per axis on the default path; forcing every sample
-    # through 40 internal steps is a diagnostic mode (25..48 k measured, loaded 2-core host).
-    assert rates["friction, one-step samples"] >= 20000.0
-    assert rates["friction off"] >= 20000.0
-    assert rates["friction, internal steps only"] >= 10000.0

@@ -9,10 +9,9 @@ carries), the reference (``/cnc/reference`` chunks) and every axis's command
 ``reference - measured`` (mm, shown in µm).
 
 The XY path with the deviation magnified (as the report draws it, ISO 230-4 style): each measured
-point p moves to ``q + M (p - q)``, q its nearest point on the programmed path and M the
-magnification. ``|p - q|`` is the exact contour error; its direction comes from the nearest
-point of a dense polyline of the path (5 µm between vertices by default, so the direction is
-off by less than a milliradian on arcs of 1 mm radius and up).
+point p moves to ``q + M (p - q)``, q its nearest point on the programmed path (exact, from the
+segments' geometry) and M the magnification. ``|p - q|`` is the exact contour error, the same
+figure :func:`cnc_interpolator.contour.contour_error` gives.
 """
 
 from __future__ import annotations
@@ -22,10 +21,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from cnc_common.errors import ConfigError
-from cnc_interpolator.contour import contour_error
+from cnc_interpolator.geometry import Arc
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
@@ -160,11 +158,18 @@ class FrameAssembler:
 
 
 class PathMagnifier:
-    """The measured path with its deviation from the programmed path magnified."""
+    """The measured path with its deviation from the programmed path magnified.
 
-    def __init__(self, segments: Sequence[Segment], magnification: float,
-                 points_per_mm: float = 200.0) -> None:
-        """Sample the path densely (``points_per_mm``) once; magnify deviations ``magnification``x.
+    A frame needs one point's exact contour error and its nearest path point; both come from the
+    segments' own geometry, in scalar arithmetic (a few microseconds per segment: the numpy
+    routines of :func:`cnc_interpolator.contour.contour_error` cost tens of microseconds per
+    call for a single point). Only segments whose bounding box lies within the nearest distance
+    found so far are measured, starting from the segment nearest to the previous frame, so long
+    programs cost little and the result is still the minimum over all segments.
+    """
+
+    def __init__(self, segments: Sequence[Segment], magnification: float) -> None:
+        """Magnify deviations from ``segments`` ``magnification`` times.
 
         Raises:
             ConfigError: the magnification is not positive or there is no segment.
@@ -173,59 +178,116 @@ class PathMagnifier:
             raise ConfigError(f"view: magnification={magnification!r} must be positive")
         if not segments:
             raise ConfigError("view: the program has no segment to draw")
-        pieces = []
-        for segment in segments:
-            length = segment.length()
-            n = max(2, math.ceil(length * points_per_mm) + 1)
-            pieces.append(np.asarray(segment.point_at(np.linspace(0.0, length, n))))
-        path = np.vstack(pieces)
-        # One vertex where segments join: a zero-length edge would hide the next segment's edge
-        # from the nearest-vertex search below.
-        keep = np.ones(path.shape[0], dtype=bool)
-        keep[1:] = np.any(np.diff(path, axis=0) != 0.0, axis=1)
         self.segments = segments
         self.magnification = magnification
-        self.path = path[keep]
-        self._tree = cKDTree(self.path)
+        self._shapes = [_shape(segment) for segment in segments]
+        self._boxes = _boxes(self._shapes)
+        self._hint = 0
 
-    def nearest(self, point: Sequence[float] | np.ndarray) -> np.ndarray:
-        """Return the nearest point (mm) of the dense polyline to ``point`` (mm)."""
-        p = np.asarray(point, dtype=float)
-        _, i = self._tree.query(p)
-        best, best_d = self.path[i], float(np.hypot(*(p - self.path[i])))
-        for j in (i - 1, i + 1):  # the two polyline edges at the nearest vertex
-            if not 0 <= j < self.path.shape[0]:
-                continue
-            a, b = self.path[min(i, j)], self.path[max(i, j)]
-            ab = b - a
-            length2 = float(ab @ ab)
-            t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, float((p - a) @ ab) / length2))
-            q = a + t * ab
-            d = float(np.hypot(*(p - q)))
+    def nearest(self, point: Sequence[float] | np.ndarray) -> tuple[tuple[float, float], float]:
+        """Return the nearest path point (mm) to ``point`` (mm) and its distance (mm)."""
+        x, y = float(point[0]), float(point[1])
+        best_q, best_d = _nearest_on(self._shapes[self._hint], x, y)
+        best_i = self._hint
+        low_x, low_y, high_x, high_y = self._boxes.T
+        near = np.flatnonzero((low_x <= x + best_d) & (high_x >= x - best_d)
+                              & (low_y <= y + best_d) & (high_y >= y - best_d))
+        for i in near.tolist():
+            q, d = _nearest_on(self._shapes[i], x, y)
             if d < best_d:
-                best, best_d = q, d
-        return np.asarray(best)
+                best_q, best_d, best_i = q, d, i
+        self._hint = best_i
+        return best_q, best_d
 
-    def magnified(self, point: Sequence[float] | np.ndarray,
-                  error_um: float | None = None) -> tuple[float, float]:
-        """Return ``q + M (p - q)`` for the measured point p (mm).
+    def deviation(self, point: Sequence[float] | np.ndarray) -> tuple[float, tuple[float, float]]:
+        """Return the contour error (µm) of the measured point p (mm) and ``q + M (p - q)``."""
+        (qx, qy), distance = self.nearest(point)
+        m = self.magnification
+        return distance * MM_TO_UM, (qx + m * (float(point[0]) - qx),
+                                     qy + m * (float(point[1]) - qy))
 
-        The deviation's length is the exact contour error e (:func:`contour_error`, or
-        ``error_um`` when the caller has it already), its direction that from the polyline's
-        nearest point: ``p + (M - 1) e u``.
-        """
-        p = np.asarray(point, dtype=float)
-        offset = p - self.nearest(p)
-        length = float(np.hypot(*offset))
-        if length < 1e-12:  # on the path: nothing to magnify
-            return float(p[0]), float(p[1])
-        e = (self.contour_error_um(p) if error_um is None else error_um) / MM_TO_UM
-        m = p + (self.magnification - 1.0) * e * offset / length
-        return float(m[0]), float(m[1])
+    def magnified(self, point: Sequence[float] | np.ndarray) -> tuple[float, float]:
+        """Return ``q + M (p - q)`` for the measured point p (mm), q its nearest path point."""
+        return self.deviation(point)[1]
 
     def contour_error_um(self, point: Sequence[float] | np.ndarray) -> float:
         """Return the exact geometric contour error of ``point`` in µm."""
-        return float(contour_error(self.segments, np.asarray([point], dtype=float))[0]) * MM_TO_UM
+        return self.nearest(point)[1] * MM_TO_UM
+
+
+@dataclass(frozen=True)
+class _LineShape:
+    """A line from (x0, y0) along (dx, dy), in mm."""
+
+    x0: float
+    y0: float
+    dx: float
+    dy: float
+
+
+@dataclass(frozen=True)
+class _ArcShape:
+    """An arc about (cx, cy) of radius r (mm) from angle a0 over ``sweep`` (rad; 0: full)."""
+
+    cx: float
+    cy: float
+    r: float
+    a0: float
+    sweep: float
+    start: tuple[float, float]
+    end: tuple[float, float]
+
+
+def _shape(segment: Segment) -> _LineShape | _ArcShape:
+    """The scalars of ``segment`` that :func:`_nearest_on` needs."""
+    if isinstance(segment, Arc):
+        sweep = 0.0 if segment.is_full_circle else segment.sweep
+        return _ArcShape(float(segment.center[0]), float(segment.center[1]), segment.radius,
+                         segment.start_angle, sweep, (float(segment.start[0]),
+                                                      float(segment.start[1])),
+                         (float(segment.end[0]), float(segment.end[1])))
+    x0, y0 = float(segment.start[0]), float(segment.start[1])
+    return _LineShape(x0, y0, float(segment.end[0]) - x0, float(segment.end[1]) - y0)
+
+
+def _boxes(shapes: Sequence[_LineShape | _ArcShape]) -> np.ndarray:
+    """(x_min, y_min, x_max, y_max) per shape in mm (the whole circle for arcs)."""
+    boxes = np.empty((len(shapes), 4))
+    for i, s in enumerate(shapes):
+        if isinstance(s, _ArcShape):
+            boxes[i] = (s.cx - s.r, s.cy - s.r, s.cx + s.r, s.cy + s.r)
+        else:
+            boxes[i] = (min(s.x0, s.x0 + s.dx), min(s.y0, s.y0 + s.dy),
+                        max(s.x0, s.x0 + s.dx), max(s.y0, s.y0 + s.dy))
+    return boxes
+
+
+def _nearest_on(shape: _LineShape | _ArcShape, x: float, y: float
+                ) -> tuple[tuple[float, float], float]:
+    """The nearest point of one segment to (x, y) and its distance (mm).
+
+    The same rules as the segments' ``distance`` methods: a line's foot of the perpendicular is
+    clamped to its end points; a point whose polar angle lies within an arc's sweep is nearest
+    to the arc's radius on its own ray, any other to the nearer end point.
+    """
+    if isinstance(shape, _LineShape):
+        rx, ry = x - shape.x0, y - shape.y0
+        t = (rx * shape.dx + ry * shape.dy) / (shape.dx * shape.dx + shape.dy * shape.dy)
+        t = min(1.0, max(0.0, t))
+        qx, qy = shape.x0 + t * shape.dx, shape.y0 + t * shape.dy
+        return (qx, qy), math.hypot(x - qx, y - qy)
+    rx, ry = x - shape.cx, y - shape.cy
+    rho = math.hypot(rx, ry)
+    on_sweep = shape.sweep == 0.0 or (math.copysign(1.0, shape.sweep) * (
+        math.atan2(ry, rx) - shape.a0)) % (2.0 * math.pi) <= abs(shape.sweep)
+    if on_sweep:
+        if rho == 0.0:  # the centre: every point of the circle is nearest
+            return (shape.cx + shape.r, shape.cy), shape.r
+        scale = shape.r / rho
+        return (shape.cx + scale * rx, shape.cy + scale * ry), abs(rho - shape.r)
+    d_start = math.hypot(x - shape.start[0], y - shape.start[1])
+    d_end = math.hypot(x - shape.end[0], y - shape.end[1])
+    return (shape.start, d_start) if d_start <= d_end else (shape.end, d_end)
 
 
 @dataclass
@@ -276,8 +338,7 @@ def frame_payloads(frame: Frame, axes: Sequence[str], ts: float,
         }
     if magnifier is not None and len(axes) >= 2:
         point = frame.measured[:2]
-        error = magnifier.contour_error_um(point)
-        mx, my = magnifier.magnified(point, error)
+        error, (mx, my) = magnifier.deviation(point)
         out["contour"] = {"k": frame.k, "time_s": t, "contour_error_um": error,
                           "max_contour_error_um": max(max_error_um, error)}
         out["xy"] = {"k": frame.k, "time_s": t,

@@ -9,6 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cnc_common.errors import ConfigError
+from cnc_interpolator.contour import contour_error
 from cnc_interpolator.geometry import Arc, Line
 from cnc_view.frames import (
     MM_TO_UM,
@@ -96,10 +97,7 @@ def test_circle_deviation_is_magnified_along_the_radius() -> None:
         point = np.asarray(CENTER) + (RADIUS + d) * direction
         # Analytic reference: the nearest path point is on the same ray, at the radius.
         expected = np.asarray(CENTER) + (RADIUS + magnification * d) * direction
-        # The direction comes from a polyline edge, off the radius by at most half the angle
-        # between vertices, h / 2R (h = 1 / 200 mm): that much of the magnified deviation.
-        tolerance = magnification * abs(d) * (1.0 / 200.0) / (2.0 * RADIUS) + 1e-9
-        assert_allclose(magnifier.magnified(point), expected, rtol=0.0, atol=tolerance)
+        assert_allclose(magnifier.magnified(point), expected, rtol=0.0, atol=1e-9)
         assert magnifier.contour_error_um(point) == pytest.approx(abs(d) * MM_TO_UM, abs=1e-6)
 
 
@@ -117,10 +115,29 @@ def test_points_on_the_path_next_to_a_junction_stay_where_they_are() -> None:
     # The test part: a 45 degree line into a full circle; the junction is a vertex of both.
     junction = (CENTER[0] - RADIUS, CENTER[1])
     line = Line(start=(junction[0] - 10.0, junction[1] - 10.0), end=junction)
-    magnifier = PathMagnifier([line, CIRCLE], 100.0, points_per_mm=200.0)
+    magnifier = PathMagnifier([line, CIRCLE], 100.0)
     for angle in np.linspace(-0.01, 0.01, 41):  # arc points within 0.1 mm of the junction
         point = np.asarray(CENTER) + RADIUS * np.array([-math.cos(angle), math.sin(angle)])
         assert_allclose(magnifier.magnified(point), point, rtol=0.0, atol=1e-9)
+
+
+def test_contour_error_and_nearest_point_equal_the_path_geometry() -> None:
+    # Lines and partial arcs both ways: the view's scalar search must give the interpolator's
+    # exact contour error for points anywhere (near, far, beyond the ends, at arc centres).
+    segments = [Line(start=(0.0, 0.0), end=(10.0, 0.0)),
+                Arc(start=(10.0, 0.0), end=(15.0, 5.0), center=(10.0, 5.0), clockwise=False),
+                Arc(start=(15.0, 5.0), end=(20.0, 10.0), center=(20.0, 5.0), clockwise=True),
+                Line(start=(20.0, 10.0), end=(0.0, 10.0))]
+    magnifier = PathMagnifier(segments, 50.0)
+    points = np.vstack([RNG.uniform(-5.0, 25.0, (300, 2)),
+                        [[10.0, 5.0], [20.0, 5.0], [-1.0, -1.0]]])
+    expected = contour_error(segments, points) * MM_TO_UM
+    for point, want in zip(points, expected, strict=True):
+        assert magnifier.contour_error_um(point) == pytest.approx(want, abs=1e-9)
+        (qx, qy), distance = magnifier.nearest(point)
+        assert math.hypot(point[0] - qx, point[1] - qy) == pytest.approx(distance, abs=1e-12)
+        # The nearest point lies on the path itself.
+        assert float(contour_error(segments, [[qx, qy]])[0]) == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.mark.parametrize("magnification", [0.0, -3.0, float("inf")])

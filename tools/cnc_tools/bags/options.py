@@ -34,6 +34,9 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="report folder (default <bag>-report)")
     parser.add_argument("--settle-time", type=float, default=0.2, metavar="S",
                         help="s into a cruise phase before samples count as steady")
+    parser.add_argument("--approach-deg", type=float, metavar="DEG",
+                        help="travel after each arc's start left out of its circular figures, "
+                             "deg (default: cnc_tools.bags.ballbar.APPROACH_DEG, 10)")
 
 
 def add_play_arguments(parser: argparse.ArgumentParser) -> None:

@@ -6,8 +6,7 @@ import dataclasses
 import time
 from typing import TYPE_CHECKING
 
-import yaml
-
+from cnc_common import yaml_io
 from cnc_tools.launching.workspace import ROOT
 
 if TYPE_CHECKING:
@@ -43,9 +42,10 @@ def identify(args: argparse.Namespace) -> int:
     """``cnc identify``: the closed-loop identification experiment on the graph."""
     from cnc_tools.jobs import identify as job  # noqa: PLC0415
 
-    machine = {name: value for name, value in (("noise_std", args.noise),
-                                               ("quantization", args.quantization),
-                                               ("seed", args.seed)) if value is not None}
+    machine = job.parse_machine(args.machine) if args.machine else {}
+    machine |= {name: value for name, value in (("noise_std", args.noise),
+                                                ("quantization", args.quantization),
+                                                ("seed", args.seed)) if value is not None}
     flags = (("prbs.amplitude", args.amplitude), ("prbs.bits", args.bits),
              ("prbs.divider", args.divider), ("prbs.length", args.length),
              ("limits.max_following_error", args.max_following_error),
@@ -101,7 +101,7 @@ def rt_check(args: argparse.Namespace) -> int:
     """``cnc rt-check``: the plant's sample clock beside cyclictest, per real-time measure."""
     from cnc_tools.benchmark.rtcheck import main as rt_check_main  # noqa: PLC0415
 
-    scenario = yaml.safe_load(args.scenario.read_text()) if args.scenario else None
+    scenario = yaml_io.safe_load(args.scenario.read_text()) if args.scenario else None
     return rt_check_main(variants=args.variants, executions=args.executions,
                          circles=args.circles, out=args.out or _stamped("rt-check"),
                          scenario=scenario, max_us=args.max_us)
@@ -147,7 +147,7 @@ def tune_axes(args: argparse.Namespace) -> int:
 
     out = args.out or _stamped("tune")
     out.mkdir(parents=True, exist_ok=True)
-    machine = yaml.safe_load(args.machine) if args.machine else {}
+    machine = yaml_io.safe_load(args.machine) if args.machine else {}
     experiment = GraphExperiment(out, machine=machine, execution=args.execution)
     tuned = tune(experiment, friction=not args.no_friction)
     print(f"tuned parameters: {write_tuned(tuned, out / 'tuned_axes.yaml')}")
@@ -159,7 +159,7 @@ def run_again(args: argparse.Namespace) -> int:
     from cnc_tools.jobs.rerun import rerun  # noqa: PLC0415
 
     out = args.out or args.bag.parent / f"rerun-{args.controller}-{time.strftime('%H%M%S')}"
-    machine = yaml.safe_load(args.machine) if args.machine else {}
+    machine = yaml_io.safe_load(args.machine) if args.machine else {}
     code, _ = rerun(args.bag, out, controller=args.controller, machine=machine,
                     execution=args.execution)
     return code

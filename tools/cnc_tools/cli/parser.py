@@ -60,6 +60,10 @@ def _add_identify(sub: _SubParsers) -> None:
     ident = sub.add_parser("identify", help="identify the axis models (closed-loop PRBS, CLOE)")
     ident.add_argument("--axes", nargs="+", metavar="AXIS", help="axes to identify, in order "
                        "(default: every machine axis)")
+    ident.add_argument("--machine", metavar="YAML", help="plant overrides as YAML (flat "
+                       "parameter names), e.g. '{model: physical}' for the physical drive "
+                       "(friction, torque limit), which --accuracy plans within its linear "
+                       "range and friction floors; --noise, --quantization and --seed win")
     ident.add_argument("--noise", type=float, metavar="MM", help="plant noise_std [mm]")
     ident.add_argument("--quantization", type=float, metavar="MM", help="encoder BLU [mm]")
     ident.add_argument("--seed", type=int, help="seed of the plant's noise")

@@ -215,9 +215,14 @@ def launch(graph: Graph, *, execution: str = "isolated", grace: float = 10.0,
         else:
             processes = start_composed(graph, env, where)
         supervisor = Supervisor(processes, grace=grace, fault_log=fault_log)
-        previous = signal.signal(signal.SIGTERM, _interrupt)
+        # SIGINT explicitly too: a process started in the background of a script (or by a
+        # pytest-xdist worker) inherits SIGINT ignored, and Ctrl-C or `kill -INT` would then
+        # not stop the graph.
+        previous = {sig: signal.signal(sig, handler) for sig, handler in (
+            (signal.SIGTERM, _interrupt), (signal.SIGINT, signal.default_int_handler))}
         try:
             return supervisor.run()
         finally:
-            signal.signal(signal.SIGTERM, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
             supervisor.stop()

@@ -54,10 +54,13 @@ from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import law_names
 from cnc_axis_control.settings import node_specs
+from cnc_common import yaml_io
 from cnc_common.dds_profile import NetworkSetting, network_from_environment, network_from_mapping
 from cnc_common.errors import ConfigError
 from cnc_common.realtime import RealtimeOptions, options_from_mapping
 from cnc_interpolator.gcode import GcodeError, is_gcode_path, load_gcode
+from cnc_interpolator.interpolator_node import SPECS as INTERPOLATOR_SPECS
+from cnc_interpolator.limits import check_axis_speeds
 from cnc_interpolator.program_format import program_from_dict, program_to_dict, validate_program
 from cnc_interpolator.program_io import load_program
 from cnc_tools.launching.launcher import EXECUTIONS, Graph, NodeLaunch
@@ -73,6 +76,18 @@ __all__ = ["CONFIG", "Scenario", "ScenarioError", "build_graph", "checked_parame
 
 CONFIG = ROOT / "config"
 DEFAULT_PROGRAM = "contours/test_part.yaml"
+
+
+def _interpolator_max_velocity() -> list[float]:
+    """The interpolator's declared axis speed limits (mm/s, X and Y)."""
+    default = next(s.default for s in INTERPOLATOR_SPECS if s.name == "max_velocity")
+    if not isinstance(default, list):
+        raise TypeError(f"interpolator max_velocity default {default!r} is not a list")
+    return [float(v) for v in default]
+
+
+#: The interpolator's axis speed limits (mm/s): a program beyond them is refused before start.
+MAX_VELOCITY = _interpolator_max_velocity()
 _KEYS = ("name", "execution", "mode", "program", "reference", "controller", "loop_gain", "gains",
          "machine", "axis", "settle_time", "record", "hal", "network", "realtime")
 
@@ -112,7 +127,7 @@ def read_yaml(path: Path) -> Any:
         ScenarioError: the file is missing or not YAML.
     """
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml_io.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as error:
         raise ScenarioError(f"{path}: {error}") from error
 
@@ -121,12 +136,15 @@ def _program_dict(value: Any, base: Path) -> dict[str, Any]:
     if isinstance(value, Mapping):
         program = program_from_dict(value)
         validate_program(program)
+        check_axis_speeds(program, MAX_VELOCITY)
         return program_to_dict(program)
     if not isinstance(value, str):
         raise ScenarioError(f"program must be a file name or a mapping, got {value!r}")
     for candidate in (base / value, CONFIG / value):
         if candidate.is_file():
-            return program_to_dict(load_program(candidate))
+            program = load_program(candidate)
+            check_axis_speeds(program, MAX_VELOCITY)
+            return program_to_dict(program)
     raise ScenarioError(f"program file {value!r} not found next to the scenario nor in {CONFIG}")
 
 
@@ -343,6 +361,7 @@ def node_parameters(scenario: Scenario, run_dir: Path) -> dict[str, dict[str, An
         params |= {"axis": axis, "ts": plant["ts"], "controller": scenario.controller,
                    "kp": gains[axis]}
         params |= dict(scenario.axis.get(axis, {}))  # explicit axis settings win
+        params["mode"] = scenario.mode  # the plant's: the laws' real-time check follows it
     # The axes, the interpolator, the monitor and (when recording) the recorder.
     plant["min_subscribers"] = len(axes) + 2 + int(scenario.record)
     interpolator: dict[str, Any] = {"axes": axes, "ts": plant["ts"]}

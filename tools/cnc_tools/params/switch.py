@@ -20,8 +20,10 @@ does. The protocol (the node side is :mod:`cnc_axis_control.switching`):
    all sent before any answer is awaited.
 4. If an axis refuses (k_s already passed there, or its values changed since step 2) or does
    not answer, the axes that took it are cancelled (``switch.at_sample=-1`` with their old
-   values, before k_s) and the command exits 1 naming the axis and the reason. Otherwise it
-   waits until the plant's samples pass k_s and exits 0.
+   values, before k_s). When every refusal is a k_s that came too late, the switch is sent
+   again with the margin doubled (up to ``LATE_RETRIES`` times); otherwise the command exits 1
+   naming the axis and the reason. Once every axis took it, it waits until the plant's samples
+   pass k_s and exits 0.
 
 Per-axis ``cnc param set`` keeps working as before (effective from the next sample).
 """
@@ -44,7 +46,7 @@ from sensor_msgs.msg import JointState
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.registry import build_law
 from cnc_axis_control.settings import axis_settings, context_of, node_specs
-from cnc_axis_control.switching import AT_SAMPLE, NOW
+from cnc_axis_control.switching import AT_SAMPLE, LATE, NOW
 from cnc_common.cdr import decode_joint_state
 from cnc_common.interface import JOINT_STATES_TOPIC, check_in_range
 from cnc_tools.params.tool import (
@@ -68,6 +70,9 @@ __all__ = ["DEFAULT_MARGIN_S", "SwitchOutcome", "local_problem", "main", "switch
 DEFAULT_MARGIN_S = 0.25
 """Default time from the newest sample to k_s, s: the requests' way to every axis node."""
 MIN_MARGIN_SAMPLES = 5
+LATE_RETRIES = 3
+"""Times a switch that reached an axis after k_s is cancelled and sent again, the margin doubled
+each time (a loaded machine; lockstep runs go faster than the wall clock)."""
 _RATE_SPAN_S = 0.05  # the sample rate is measured over at least this long
 _PROBE_S = 1.0  # wait for one probe answer before sending the next
 
@@ -270,6 +275,23 @@ def switch_axes(node: Node, law: str, *, axes: Sequence[str] | None = None,
         if refused:
             return SwitchOutcome(None, refused)
     ts = float(current[chosen[0]]["ts"])
+    for attempt in range(LATE_RETRIES + 1):
+        outcome = _commit_at_common_sample(node, watch, targets, current, changes,
+                                           ts=ts, margin=margin * 2**attempt, timeout=timeout)
+        late = bool(outcome.refused) and all(LATE in r for r in outcome.refused.values())
+        if not late or attempt == LATE_RETRIES:
+            break
+        node.get_logger().warning(f"switch: sample {outcome.at_sample} came too late to "
+                                  f"{', '.join(outcome.refused)}; cancelled, sending again "
+                                  f"with a margin of {margin * 2 ** (attempt + 1):g} s")
+    return outcome
+
+
+def _commit_at_common_sample(node: Node, watch: _SampleWatch, targets: Mapping[str, str],
+                             current: Mapping[str, dict[str, Any]],
+                             changes: Mapping[str, dict[str, Any]], *, ts: float, margin: float,
+                             timeout: float) -> SwitchOutcome:
+    """Step 3 and 4 of the protocol once: commit at k_s ``margin`` s ahead, or cancel."""
     watch.restart()
     _spin_until(node, lambda: watch.rate(ts) is not None, "no sample rate from the plant's "
                 f"{JOINT_STATES_TOPIC}", timeout)

@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Any
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
+from cnc_common import yaml_io
+
 if TYPE_CHECKING:
     from collections.abc import Iterable, Sequence
 
@@ -115,7 +117,7 @@ def value_for(name: str, text: str, declared: int) -> Any:
     if declared == ParameterType.PARAMETER_STRING:
         return text
     try:
-        value = yaml.safe_load(text)
+        value = yaml_io.safe_load(text)
     except yaml.YAMLError as error:
         raise ParamValueError(f"{name}: value {text!r} is not readable ({error})") from error
     if declared == ParameterType.PARAMETER_STRING_ARRAY and isinstance(value, list):

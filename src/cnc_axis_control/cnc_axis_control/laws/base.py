@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from cnc_axis_control.laws.parameters import LawSettings
+from cnc_axis_control.laws.robustness import Feedback
 from cnc_axis_control.model import AxisModel
 from cnc_common.interface import ParamSpec
 
@@ -91,6 +92,9 @@ class LawContext:
             ``settings.tseec.gain``).
         model: The axis model, or None when none is configured.
         preview: Number of future reference samples available beyond k.
+        realtime: True when the plant runs in real time (the axis node's ``mode``), where some
+            samples reach the machine one period late (delay d + 1): the law must be stable
+            and damped at d and d + 1 (:mod:`cnc_axis_control.laws.robustness`).
     """
 
     axis: str
@@ -98,6 +102,7 @@ class LawContext:
     settings: LawSettings
     model: AxisModel | None
     preview: int
+    realtime: bool = False
 
 
 def no_check(context: LawContext) -> str | None:
@@ -116,6 +121,10 @@ class LawSpec:
         params: Parameters the law reads (from :func:`~cnc_axis_control.laws.parameters.
             law_specs`; declared once each, in :class:`LawSettings`).
         build: Factory from a context to a ready law.
+        feedback: The law's linear feedback from y (RST form, a switching term linearized
+            in its boundary layer) for a valid context with a model; the registry checks its
+            closed-loop poles at delay d, and at d + 1 in real time
+            (:func:`~cnc_axis_control.laws.robustness.robustness_problem`).
         needs_model: True when the law cannot run without an axis model.
         validate: Named check over several parameters; returns why the context is unusable.
         min_preview: Future samples the law needs beyond k.
@@ -125,6 +134,7 @@ class LawSpec:
     summary: str
     params: tuple[ParamSpec, ...]
     build: Callable[[LawContext], AxisController]
+    feedback: Callable[[LawContext], Feedback]
     needs_model: bool = False
     validate: Callable[[LawContext], str | None] = no_check
     min_preview: int = 0

@@ -41,6 +41,7 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.p import proportional_feedback
 from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
 from cnc_axis_control.laws.series import closed_loop, radial_curvature
 
@@ -178,5 +179,6 @@ SPEC = LawSpec(
     summary="P plus radial acceleration feedforward c a for circles (thesis §4.5)",
     params=law_specs("kp", "feedforward", "handover"),
     build=_build,
+    feedback=proportional_feedback,
     validate=check_feedforward,
 )

@@ -61,6 +61,31 @@ disturbance (friction, load, model error). Step by step (§7.3-7.6):
    clipped the integral is not updated in the direction that deepens the saturation
    (conditional integration), and the predictor uses the correction actually applied.
 
+6. Real time (the axis node's ``mode`` is ``realtime``; see
+   :mod:`cnc_axis_control.laws.robustness`). There some samples reach the machine one period
+   late, so the law also runs against the axis with delay d + 1. The design above does not
+   survive that: its equivalent control is a d-step predictor that also moves the drive's own
+   fast poles (the roots of A1, |z| = 0.50 and 0.34 on Table A.2) to zero, a high gain near
+   Nyquist, and with one sample more delay the loop has poles at |z| = 1.13 (X) and 1.04 (Y):
+   a 10 mm circle at 1000 mm/min then leaves the path by 346 um instead of 0.002 um. Lowering
+   w_s and ki does not cure it (at w_s = 10 rad/s and any ki from 0.02 to 0.5 a pole pair of
+   the X axis keeps a damping ratio of at most 0.08 at d + 1). In real time the surface keeps
+   the drive's poles instead,
+
+       C = A1(q^-1) (1 - lambda q^-1),                                                    (6)
+
+   so that (2) gives F = 1 + (1 - lambda)(q^-1 + ... + q^-(d-1)) and G = (1 - lambda) A1: the
+   equivalent control (3) closes only the integrator, through a Smith predictor, with the loop
+   gain (1 - lambda) q^-d / ((1 - q^-1) F) whatever the drive's dynamics; the nominal loop is
+   still B C, y = r. With it the integral coefficient is ``ismc.realtime_ki`` (0.1) and the
+   boundary layer ``ismc.realtime_boundary_layer`` (12.5 um, slope rho/phi = 4 V/mm), which
+   keep every closed-loop pole at d and d + 1 within the margin of the robustness check; C r(k+d)
+   then reaches back deg C - d samples before k, kept from the reference.
+
+7. The linear feedback the robustness check uses (:func:`feedback_of`): inside the boundary
+   layer and unsaturated, S_tot u = -R_tot y with S_tot = D_v F B, R_tot = D_v G + b0 N_v C,
+   D_v = 1 - (1 - ki) q^-1 - ki q^-d, N_v = rho/phi (1 - q^-1) + ki/b0.                     (7)
+
 Bumpless handover (sliding starts at the switch, without a reaching phase). At a switch the
 law starts in its own steady state on the reference: y = r for the nominal model, so past
 outputs are the reference extrapolated from r, r', r'' and the jerk j (the error and the
@@ -89,7 +114,8 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import HandoverPlan
 from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
-from cnc_axis_control.laws.preview import starting_jerk
+from cnc_axis_control.laws.preview import ReferenceHistory, starting_jerk
+from cnc_axis_control.laws.robustness import Feedback
 from cnc_axis_control.laws.series import trimmed
 from cnc_common.table_a2 import TABLE_A2_DELAY
 
@@ -108,6 +134,9 @@ __all__ = [
     "check_ismc",
     "design_ismc",
     "diophantine",
+    "feedback_of",
+    "ismc_feedback",
+    "surface_polynomial",
 ]
 
 # The parameters, declared in :class:`~cnc_axis_control.laws.parameters.IsmcSettings`.
@@ -116,6 +145,8 @@ KI = LAW_SPECS["ismc.ki"]
 SWITCHING_GAIN = LAW_SPECS["ismc.switching_gain"]
 BOUNDARY_LAYER = LAW_SPECS["ismc.boundary_layer"]
 U_LIMIT = LAW_SPECS["ismc.u_limit"]
+REALTIME_KI = LAW_SPECS["ismc.realtime_ki"]
+REALTIME_BOUNDARY_LAYER = LAW_SPECS["ismc.realtime_boundary_layer"]
 
 
 def diophantine(c: np.ndarray, a: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
@@ -175,10 +206,21 @@ class IsmcDesign:
         return float(self.s[0])
 
 
-def design_ismc(model: AxisModel, *, bandwidth: float, ki: float, rho: float, phi: float,
-                u_limit: float) -> IsmcDesign:
-    """Return the ISMC design of eqs. (1)-(4) for ``model``."""
+def surface_polynomial(model: AxisModel, bandwidth: float, *, realtime: bool = False
+                       ) -> np.ndarray:
+    """Return C of eq. (1), or in real time C = A1 (1 - lambda q^-1) of eq. (6).
+
+    Raises:
+        ModelError: ``realtime`` and the model has no integrator (no A1).
+    """
     c = np.array([1.0, -math.exp(-bandwidth * model.ts)])
+    return np.convolve(model.a1, c) if realtime else c
+
+
+def design_ismc(model: AxisModel, *, bandwidth: float, ki: float, rho: float, phi: float,
+                u_limit: float, realtime: bool = False) -> IsmcDesign:
+    """Return the ISMC design of eqs. (1)-(4) for ``model`` (eq. (6) with ``realtime``)."""
+    c = surface_polynomial(model, bandwidth, realtime=realtime)
     f, g = diophantine(c, np.asarray(model.a, dtype=float), model.delay)
     s = np.convolve(f, trimmed(model.b))
     return IsmcDesign(c, f, g, s, model.delay, model.ts, ki, rho, phi, u_limit)
@@ -205,6 +247,8 @@ class IsmcLaw:
         self._y = np.zeros(len(design.g) - 1)  # y(k-1), ...
         self._e = np.zeros(len(design.c) - 1)  # e(k-1), ...
         self._v = np.zeros(design.delay)  # v(k-1), ..., v(k-d)
+        # r(k-1), ... that C r(k+d) needs beyond the preview r(k..k+d) (real-time surface).
+        self._r = ReferenceHistory(max(len(design.c) - 1 - design.delay, 0), design.ts)
         self._previous: Handover | None = None
         self._started = False
 
@@ -271,7 +315,11 @@ class IsmcLaw:
     def _equivalent(self, sample: AxisSample) -> float:
         """Return u_eq(k) of eq. (3) aiming at s(k+d) = 0, V."""
         d = self.design
-        future = np.asarray(sample.position[d.delay - len(d.c) + 1 : d.delay + 1])[::-1]
+        if self._r.length == 0:
+            future = np.asarray(sample.position[d.delay - len(d.c) + 1 : d.delay + 1])[::-1]
+        else:
+            ahead = np.asarray(sample.position[: d.delay + 1])[::-1]
+            future = np.concatenate((ahead, self._r.values))
         cr = float(np.dot(d.c, future))
         gy = float(d.g[0]) * sample.measured + float(np.dot(d.g[1:], self._y))
         return (cr - gy - float(np.dot(d.s[1:], self._u))) / d.b0
@@ -299,6 +347,7 @@ class IsmcLaw:
         self._y = _shifted(self._y, sample.measured)
         self._e = _shifted(self._e, sample.error)
         self._v = _shifted(self._v, correction)
+        self._r.push(float(sample.position[0]))
 
     def _start(self, sample: AxisSample) -> None:
         """Initialise the histories: at rest, in steady state for a handover, or continuing."""
@@ -307,6 +356,10 @@ class IsmcLaw:
         self._previous = None
         self._v[:] = 0.0
         self.integral = 0.0
+        if self._r.length:
+            r, v, a = (float(x[0]) for x in (sample.position, sample.velocity,
+                                             sample.acceleration))
+            self._r.fill(r, v, a, starting_jerk(sample.acceleration, self.design.ts))
         if previous is None or previous.k < 0:
             self._u[:] = 0.0
             self._y[:] = sample.measured
@@ -342,7 +395,10 @@ def _shifted(past: np.ndarray, value: float) -> np.ndarray:
 
 
 def check_ismc(context: LawContext) -> str | None:
-    """Reject a missing model, zeros of B outside the unit circle or too short a preview."""
+    """Reject a missing model, zeros of B outside the unit circle or too short a preview.
+
+    In real time the surface (6) needs an integrating model (A = A1 (1 - q^-1)).
+    """
     model = context.model
     if model is None:
         return f"axis {context.axis}: ismc needs an axis model"
@@ -354,21 +410,63 @@ def check_ismc(context: LawContext) -> str | None:
     if context.preview < model.delay:
         return (f"axis {context.axis}: ismc needs a preview of d = {model.delay} samples, "
                 f"the node has {context.preview}")
+    if context.realtime and not model.has_integrator:
+        return (f"axis {context.axis}: ismc in real time keeps the drive's poles A1 in its "
+                f"sliding surface and needs an integrating axis model, A(1) = 0; got "
+                f"A(1) = {float(np.sum(model.a)):.6g}")
     return None
 
 
-def _build(context: LawContext) -> IsmcLaw:
+def _design(context: LawContext) -> IsmcDesign:
+    """Return the design of ``context``: eq. (1)-(4), or in real time eq. (6)."""
     if context.model is None:
         raise ControllerError(f"axis {context.axis}: ismc needs an axis model")
     settings = context.settings.ismc
-    design = design_ismc(
+    realtime = context.realtime
+    return design_ismc(
         context.model,
         bandwidth=settings.bandwidth,
-        ki=settings.ki,
+        ki=settings.realtime_ki if realtime else settings.ki,
         rho=settings.switching_gain,
-        phi=settings.boundary_layer,
+        phi=settings.realtime_boundary_layer if realtime else settings.boundary_layer,
         u_limit=settings.u_limit,
+        realtime=realtime,
     )
+
+
+def feedback_of(design: IsmcDesign) -> Feedback:
+    """Return the linear feedback S u = -R y of ``design`` inside the boundary layer, eq. (7).
+
+    With r = 0, s = -C y; u = u_eq + v and eq. (3) give S u = -G y + b0 v, and eq. (4) with
+    sat(s/phi) = s/phi gives D_v v = N_v s with
+    D_v = 1 - (1 - ki) q^-1 - ki q^-d and N_v = rho/phi (1 - q^-1) + ki/b0 (for ki = 0:
+    D_v = 1, N_v = rho/phi). Hence S_tot = D_v S and R_tot = D_v G + b0 N_v C.
+    """
+    gain = design.rho / design.phi
+    if design.ki > 0.0:
+        d_v = np.zeros(design.delay + 1)
+        d_v[0] = 1.0
+        d_v[1] -= 1.0 - design.ki
+        d_v[design.delay] -= design.ki
+        n_v = np.array([gain + design.ki / design.b0, -gain])
+    else:
+        d_v, n_v = np.ones(1), np.array([gain])
+    r1 = np.convolve(d_v, design.g)
+    r2 = design.b0 * np.convolve(n_v, design.c)
+    r = np.zeros(max(len(r1), len(r2)))
+    r[: len(r1)] += r1
+    r[: len(r2)] += r2
+    return Feedback.of(r, np.convolve(d_v, design.s))
+
+
+def ismc_feedback(context: LawContext) -> Feedback:
+    """Return the linear feedback of the ISMC of ``context`` (eq. (7))."""
+    return feedback_of(_design(context))
+
+
+def _build(context: LawContext) -> IsmcLaw:
+    design = _design(context)
+    assert context.model is not None  # _design refused a context without one
     blend_time = context.settings.handover.blend_time
     plan = (HandoverPlan(context.model, floor=context.settings.handover.rate_floor,
                          max_time=blend_time) if blend_time > 0.0 else None)
@@ -380,6 +478,7 @@ SPEC = LawSpec(
     summary="Integral sliding mode control from an RST design, bounded output (thesis ch. 7)",
     params=law_specs("ismc", "handover"),
     build=_build,
+    feedback=ismc_feedback,
     needs_model=True,
     validate=check_ismc,
     min_preview=TABLE_A2_DELAY,

@@ -16,8 +16,9 @@ from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import CommandBlend
 from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
+from cnc_axis_control.laws.robustness import Feedback
 
-__all__ = ["KP", "SPEC", "ProportionalLaw", "check_p"]
+__all__ = ["KP", "SPEC", "ProportionalLaw", "check_p", "proportional_feedback"]
 
 KP = LAW_SPECS["kp"]
 """The shared P gain ``kp`` (V/mm), declared as :attr:`LawSettings.kp
@@ -48,6 +49,16 @@ def check_p(context: LawContext) -> str | None:
     return check_kp(context.model, context.settings.kp, axis=context.axis)
 
 
+def proportional_feedback(context: LawContext) -> Feedback:
+    """Return the feedback of the P loop, R = Kp, S = 1 (every law of the P family).
+
+    The laws built on P (feedforward, stiction, TSEEC, ZPETC) change only the reference the
+    P loop follows, or add a bounded pulse at reversals (stiction), so their feedback from the
+    measured position is this one.
+    """
+    return Feedback.of((context.settings.kp,), (1.0,))
+
+
 def build_p(context: LawContext) -> ProportionalLaw:
     """Build the P law of ``context``."""
     return ProportionalLaw(context.settings.kp, CommandBlend.of(context))
@@ -58,5 +69,6 @@ SPEC = LawSpec(
     summary="P position control; Kp per axis for matched loop gains Kp*Kv",
     params=law_specs("kp", "handover"),
     build=build_p,
+    feedback=proportional_feedback,
     validate=check_p,
 )

@@ -183,6 +183,20 @@ class IsmcSettings:
         "Limit of the ISMC command |u| (the DAC range); the integral stops winding up while "
         "the command is limited.", "V", 0.01, 100.0,
     )
+    realtime_ki: float = setting(
+        0.1,
+        "Integral coefficient ki of the integral sliding mode in real time (axis node mode "
+        "realtime), where some samples reach the machine one period late: 0.1 keeps every "
+        "closed-loop pole damped at the model's delay d and at d + 1 (0.5 would leave a pole "
+        "pair of damping ratio 0.03 at d + 1).", "1", 0.0, 1.0,
+    )
+    realtime_boundary_layer: float = setting(
+        0.0125,
+        "Boundary layer phi of the switching term in real time: with the switching gain of "
+        "50 mV, 12.5 um gives its linear part the slope 4 V/mm, close to the P gain, which "
+        "stays damped at delay d + 1 (the 5 um of ismc.boundary_layer, 10 V/mm, does not).",
+        "mm", 1e-6, 10.0,
+    )
 
 
 @dataclass(frozen=True)

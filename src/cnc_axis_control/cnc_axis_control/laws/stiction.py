@@ -112,6 +112,7 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.p import proportional_feedback
 from cnc_axis_control.laws.parameters import LAW_SPECS, VARIANTS, law_specs
 from cnc_axis_control.laws.series import error_coefficients
 
@@ -426,6 +427,7 @@ SPEC = LawSpec(
     params=law_specs("kp", "stiction", "handover"),
     build=lambda context: StictionLaw(
         design_stiction(context), CommandBlend.of(context)),
+    feedback=proportional_feedback,
     needs_model=True,
     validate=check_stiction,
 )

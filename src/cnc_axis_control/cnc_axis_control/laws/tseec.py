@@ -52,6 +52,7 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.p import proportional_feedback
 from cnc_axis_control.laws.parameters import DEFAULT_CUTOFF, LAW_SPECS, law_specs
 from cnc_axis_control.laws.preview import gaussian_taps, starting_jerk
 from cnc_axis_control.laws.series import inverse_coefficients
@@ -179,6 +180,7 @@ SPEC = LawSpec(
     summary="P loop with Taylor series expansion error compensation (thesis ch. 6)",
     params=law_specs("kp", "tseec", "handover"),
     build=_build,
+    feedback=proportional_feedback,
     needs_model=True,
     validate=check_tseec,
     min_preview=_default_preview(),

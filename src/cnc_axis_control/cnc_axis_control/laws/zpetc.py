@@ -41,6 +41,7 @@ from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.gains import check_kp
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
 from cnc_axis_control.laws.handover import CommandBlend
+from cnc_axis_control.laws.p import proportional_feedback
 from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
 from cnc_axis_control.laws.preview import ReferenceHistory, starting_jerk
 from cnc_axis_control.laws.series import (
@@ -192,6 +193,7 @@ SPEC = LawSpec(
     summary="P loop with Tomizuka's zero-phase-error tracking prefilter (thesis §6.4)",
     params=law_specs("kp", "zpetc", "handover"),
     build=_build,
+    feedback=proportional_feedback,
     needs_model=True,
     validate=check_zpetc,
     min_preview=TABLE_A2_DELAY,
