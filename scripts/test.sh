@@ -18,12 +18,12 @@ echo "== mypy"
 mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
   src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification \
   src/cnc_view/cnc_view tools/cnc_tools
-# Two phases (arguments given: one pytest run with them). First the packages' own tests
-# (src/*/test: unit tests and a few lockstep graph tests) on pytest-xdist workers
-# (CNC_TEST_WORKERS, default 3; 0: one process); each worker has its own ROS_DOMAIN_ID
-# (conftest.py) and a file's tests stay on one worker. Then the graph tests of test/ in one
-# process: they run real-time loops, HAL and races between live parameter calls and a lockstep
-# graph, which other workers' load would disturb.
+# Two phases (arguments given: one pytest run with them). First every test not marked `graph`
+# (the packages' src/*/test, with a few lockstep graph tests, and the ROS-free tests of test/) on
+# pytest-xdist workers (CNC_TEST_WORKERS, default 3; 0: one process); each worker has its own
+# ROS_DOMAIN_ID (conftest.py) and a file's tests stay on one worker. Then the graph tests of
+# test/ (test/conftest.py marks them) in one process: they run real-time loops, HAL and races
+# between live parameter calls and a lockstep graph, which other workers' load would disturb.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 if [ "$#" -gt 0 ]; then
   echo "== pytest $* (in a loopback-only network namespace)"
@@ -34,8 +34,8 @@ xdist=""
 if [ "$workers" != 0 ]; then xdist="-n $workers --dist loadfile"; fi
 exec unshare -n bash -c '
 ip link set lo up
-echo "== pytest src/*/test (in a loopback-only network namespace, workers: $1)"
-python -m pytest $2 src/*/test; packages=$?
-echo "== pytest test (graph tests, one process)"
-python -m pytest test; graph=$?
-[ "$packages" = 0 ] && [ "$graph" = 0 ]' _ "$workers" "$xdist"
+echo "== pytest -m \"not graph\" (in a loopback-only network namespace, workers: $1)"
+python -m pytest $2 -m "not graph"; parallel=$?
+echo "== pytest -m graph (the graph tests, one process)"
+python -m pytest -m graph; graph=$?
+[ "$parallel" = 0 ] && [ "$graph" = 0 ]' _ "$workers" "$xdist"

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import pytest
 
+pytestmark = pytest.mark.ros_free
+
 if TYPE_CHECKING:
     from collections.abc import Iterator
 

@@ -47,6 +47,8 @@ from cnc_tools.evaluation.evaluate import TESTS, CaseResult
 from cnc_tools.evaluation.report import polar_traces
 from cnc_tools.evaluation.report import write_report as write_matrix
 
+pytestmark = pytest.mark.ros_free
+
 if TYPE_CHECKING:
     from pathlib import Path
 

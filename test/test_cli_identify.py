@@ -26,6 +26,8 @@ from cnc_tools.jobs.identify import (
 )
 from cnc_tools.launching.scenario import ScenarioError
 
+pytestmark = pytest.mark.ros_free
+
 NOISE = 0.0002  # mm
 
 

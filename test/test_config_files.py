@@ -17,6 +17,8 @@ from cnc_tools.launching.scenario import (
     scenario_from_dict,
 )
 
+pytestmark = pytest.mark.ros_free
+
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 

@@ -14,6 +14,8 @@ from cnc_tools.evaluation.evaluate import (
     run_case,
 )
 
+pytestmark = pytest.mark.ros_free
+
 CIRCLE = next(t for t in TESTS if t.name == "circle@1000")
 LINEAR = CONDITIONS[0]
 STEPS = {"stiction.variant": "torque_step", "stiction.u_static": 0.03, "stiction.u_max": 0.045,

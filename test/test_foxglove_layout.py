@@ -12,6 +12,8 @@ pytest.importorskip("foxglove", reason="the view needs foxglove-sdk (requirement
 
 from cnc_view.view_node import CHANNEL_PREFIX, SCHEMAS
 
+pytestmark = pytest.mark.ros_free
+
 if TYPE_CHECKING:
     from collections.abc import Iterator
 

@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 from graph_helpers import run_job
 
 from cnc_identification.config import defaults, settings_from_values
@@ -56,6 +57,7 @@ def test_main_job_trace_is_bit_identical(tmp_path) -> None:
     assert_main_job_trace_is_golden(run.run_dir)
 
 
+@pytest.mark.ros_free
 def test_identified_models_are_bit_identical() -> None:
     golden = json.loads((GOLDEN / "identification.json").read_text())
     _, estimation = settings_from_values(defaults())
@@ -69,6 +71,7 @@ def test_identified_models_are_bit_identical() -> None:
         assert _plain(summary) == golden["axes"][axis]["summary"], axis
 
 
+@pytest.mark.ros_free
 def test_evaluation_table_is_bit_identical() -> None:
     golden = json.loads((GOLDEN / "evaluate_results.json").read_text())
     results = evaluate()

@@ -9,7 +9,6 @@ Every sample from a switch to the next one is checked against the new law's refe
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import re
 import subprocess
@@ -39,9 +38,6 @@ from cnc_sim_plant.machine import Machine, MeasurementChain
 from cnc_tools.params.tool import set_parameters
 
 PROGRAM = circle_program(10.0, 1000.0)
-# The live run: three circles, so that all six switches land mid-run also when the calls
-# are slow (a loaded machine) and the lockstep graph runs ahead of them.
-RUN = dataclasses.replace(PROGRAM, segments=PROGRAM.segments * 3)
 LINEAR = {"quantization": 0.0, "saturation": 1000.0}
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 KP = matched_gains(MODELS)
@@ -82,7 +78,7 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
     executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     run_dir = tmp_path / "run"
-    process = start_job({"name": "switching", "program": program_to_dict(RUN),
+    process = start_job({"name": "switching", "program": program_to_dict(PROGRAM),
                          "machine": LINEAR}, run_dir)
 
     def spin_until(count: int, timeout: float = 60.0) -> None:
@@ -112,13 +108,13 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
     assert process.returncode == 0, output
     node.destroy_node()
 
-    n = sample_program(RUN, dt=1e-3).n_samples
+    n = sample_program(PROGRAM, dt=1e-3).n_samples
     assert sorted(commands) == list(range(n)), "a sample is missing or doubled"
     switches = [(m.group(1), int(m.group(2)))
                 for m in re.finditer(r"axis x: now (\w+) from sample (\d+)", output)]
     assert [law for law, _ in switches] == ORDER
     u = np.array([commands[k] for k in range(n)])
-    steady = steady_state_mask(sample_program(RUN, dt=1e-3), settle_time=0.2)
+    steady = steady_state_mask(sample_program(PROGRAM, dt=1e-3), settle_time=0.2)
     ends = [k for _, k in switches[1:]] + [int(np.nonzero(steady)[0].max()) + 1]
     for (law, k), end in zip(switches, ends, strict=True):
         # The first command of the new law continues the last one, and no sample of the

@@ -53,6 +53,8 @@ from cnc_sim_plant.physical_linear import frequency_response, linear_discrete_mo
 from cnc_sim_plant.physical_ros import params_from_ros_parameters
 from cnc_tools.jobs.identify import IdentifyOptions, plan_overrides
 
+pytestmark = pytest.mark.ros_free
+
 if TYPE_CHECKING:
     from cnc_sim_plant.physical_params import PhysicalAxisParams
 

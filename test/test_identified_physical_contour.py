@@ -37,6 +37,8 @@ from cnc_tools.evaluation.evaluate import (
 )
 from cnc_tools.jobs.identify import IdentifyOptions, plan_overrides
 
+pytestmark = pytest.mark.ros_free
+
 if TYPE_CHECKING:
     from cnc_axis_control.laws.base import LawContext
 

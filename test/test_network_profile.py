@@ -21,6 +21,8 @@ from cnc_common.dds_profile import (
 )
 from cnc_common.errors import ConfigError
 
+pytestmark = pytest.mark.ros_free
+
 ROOT = Path(__file__).resolve().parents[1]
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 

@@ -20,6 +20,8 @@ from cnc_tools.params.switch import (
 )
 from cnc_tools.params.tool import ParamToolError
 
+pytestmark = pytest.mark.ros_free
+
 
 def _axis_values(axis: str) -> dict[str, object]:
     """The parameter values of an axis node with the Table A.2 model of ``axis``."""

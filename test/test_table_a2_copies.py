@@ -17,6 +17,8 @@ import yaml
 from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY, TABLE_A2_TS
 from cnc_common.transfer_function import TransferFunction
 
+pytestmark = pytest.mark.ros_free
+
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 
