@@ -20,7 +20,7 @@ from .geometry import Arc, Segment
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-__all__ = ["INDEXED_ABOVE", "contour_error", "signed_axis_errors"]
+__all__ = ["INDEXED_ABOVE", "bounding_boxes", "contour_error", "signed_axis_errors"]
 
 
 INDEXED_ABOVE = 32
@@ -53,7 +53,7 @@ def contour_error(segments: Sequence[Segment], points: npt.ArrayLike) -> FloatAr
     pts = as_points(points, name="points")
     if len(segments) <= INDEXED_ABOVE:
         return _nearest(segments, pts)
-    boxes = _bounding_boxes(segments)
+    boxes = bounding_boxes(segments)
     error = np.empty(pts.shape[0])
     for start in range(0, pts.shape[0], _CHUNK):
         chunk = pts[start:start + _CHUNK]
@@ -77,7 +77,7 @@ def _nearest(segments: Sequence[Segment], pts: FloatArray) -> FloatArray:
     return error
 
 
-def _bounding_boxes(segments: Sequence[Segment]) -> FloatArray:
+def bounding_boxes(segments: Sequence[Segment]) -> FloatArray:
     """Return (x_min, y_min, x_max, y_max) per segment in mm (whole circle for arcs)."""
     boxes = np.empty((len(segments), 4))
     for i, seg in enumerate(segments):

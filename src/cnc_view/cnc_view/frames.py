@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cnc_common.errors import ConfigError
+from cnc_interpolator.contour import bounding_boxes
 from cnc_interpolator.geometry import Arc
 
 if TYPE_CHECKING:
@@ -181,7 +182,7 @@ class PathMagnifier:
         self.segments = segments
         self.magnification = magnification
         self._shapes = [_shape(segment) for segment in segments]
-        self._boxes = _boxes(self._shapes)
+        self._boxes = bounding_boxes(segments)
         self._hint = 0
 
     def nearest(self, point: Sequence[float] | np.ndarray) -> tuple[tuple[float, float], float]:
@@ -248,18 +249,6 @@ def _shape(segment: Segment) -> _LineShape | _ArcShape:
                          (float(segment.end[0]), float(segment.end[1])))
     x0, y0 = float(segment.start[0]), float(segment.start[1])
     return _LineShape(x0, y0, float(segment.end[0]) - x0, float(segment.end[1]) - y0)
-
-
-def _boxes(shapes: Sequence[_LineShape | _ArcShape]) -> np.ndarray:
-    """(x_min, y_min, x_max, y_max) per shape in mm (the whole circle for arcs)."""
-    boxes = np.empty((len(shapes), 4))
-    for i, s in enumerate(shapes):
-        if isinstance(s, _ArcShape):
-            boxes[i] = (s.cx - s.r, s.cy - s.r, s.cx + s.r, s.cy + s.r)
-        else:
-            boxes[i] = (min(s.x0, s.x0 + s.dx), min(s.y0, s.y0 + s.dy),
-                        max(s.x0, s.x0 + s.dx), max(s.y0, s.y0 + s.dy))
-    return boxes
 
 
 def _nearest_on(shape: _LineShape | _ArcShape, x: float, y: float
