@@ -43,22 +43,43 @@ _PERIOD = re.compile(r"period mean ([\d.]+) us, jitter ([\d.]+) us, p99 ([\d.]+)
                      r"max ([\d.]+) us")
 
 
-def eight_circles(radius: float = 5.0, feedrate: float = 1000.0) -> dict[str, object]:
-    """Scenario of 8 full counter-clockwise circles in real time."""
+def eight_circles(radius: float = 5.0, feedrate: float = 1000.0,
+                  fifo_priority: int = 0) -> dict[str, object]:
+    """Scenario of 8 full counter-clockwise circles in real time.
+
+    The nodes run at SCHED_FIFO ``fifo_priority`` (0: the plain scheduler).
+    """
     start = [0.0, 0.0]
     circle = {"type": "arc", "start": start, "end": start, "center": [radius, 0.0],
               "direction": "ccw"}
     # Following-error limits raised (10 mm): a stall of this shared machine must not trip the
     # run; this measures the view, not the machine's safety.
     limits = {f"{axis}.{name}": 10.0 for axis in "xy" for name in ("min_ferror", "ferror")}
-    return {"name": "eight_circles", "mode": "realtime", "machine": limits,
-            "program": {"feedrate": feedrate, "acceleration": 1000.0, "settle_time": 0.3,
-                        "segments": [circle] * 8}}
+    scenario: dict[str, object] = {
+        "name": "eight_circles", "mode": "realtime", "machine": limits,
+        "program": {"feedrate": feedrate, "acceleration": 1000.0, "settle_time": 0.3,
+                    "segments": [circle] * 8}}
+    if fifo_priority:
+        scenario["realtime"] = {"fifo_priority": fifo_priority}
+    return scenario
 
 
 def _cpu_s(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
+
+
+def _threads_cpu_s(pid: int) -> dict[str, float]:
+    """CPU seconds of each of ``pid``'s threads, by thread name (names repeat: summed)."""
+    totals: dict[str, float] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the thread ended
+        totals[name] = totals.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLK_TCK
+    return totals
 
 
 @dataclass
@@ -69,6 +90,7 @@ class RunResult:
     period: tuple[float, float, float, float]
     view_cpu_share: float | None
     fault: str = ""
+    view_threads: dict[str, float] | None = None
 
 
 class CpuSampler(threading.Thread):
@@ -80,6 +102,8 @@ class CpuSampler(threading.Thread):
         self.pid = pid
         self.first: tuple[float, float] | None = None
         self.last: tuple[float, float] | None = None
+        self.threads_first: dict[str, float] = {}
+        self.threads_last: dict[str, float] = {}
         self.running = threading.Event()
         self.done = threading.Event()
 
@@ -89,10 +113,12 @@ class CpuSampler(threading.Thread):
             if self.running.is_set():
                 try:
                     sample = (time.monotonic(), _cpu_s(self.pid))
+                    threads = _threads_cpu_s(self.pid)
                 except OSError:
                     return  # the process ended
-                self.first = self.first or sample
-                self.last = sample
+                if self.first is None:
+                    self.first, self.threads_first = sample, threads
+                self.last, self.threads_last = sample, threads
             time.sleep(0.05)
 
     def share(self) -> float | None:
@@ -101,10 +127,23 @@ class CpuSampler(threading.Thread):
             return None
         return (self.last[1] - self.first[1]) / (self.last[0] - self.first[0])
 
+    def thread_shares(self) -> dict[str, float]:
+        """Each thread name's CPU seconds per wall second, as :meth:`share` (largest first)."""
+        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
+            return {}
+        wall = self.last[0] - self.first[0]
+        shares = {name: (cpu - self.threads_first.get(name, 0.0)) / wall
+                  for name, cpu in self.threads_last.items()}
+        return dict(sorted(shares.items(), key=lambda item: -item[1]))
+
+
+CLIENT_CPU_S: list[float] = []  # the client thread's CPU seconds, one entry per run
+
 
 async def _client(port: int, stop: threading.Event) -> int:
     """Subscribe to every channel until ``stop``; return the number of messages received."""
     count = 0
+    started = time.thread_time()
     async with websockets.connect(f"ws://127.0.0.1:{port}",
                                   subprotocols=[Subprotocol("foxglove.sdk.v1"),
                                                 Subprotocol("foxglove.websocket.v1")],
@@ -126,6 +165,7 @@ async def _client(port: int, stop: threading.Event) -> int:
                         {"id": i, "channelId": i} for i in fresh]}))
             else:
                 count += 1
+    CLIENT_CPU_S.append(time.thread_time() - started)
     return count
 
 
@@ -189,13 +229,18 @@ def run_once(scenario: Path, out: Path, *, with_view: bool) -> RunResult:
     fault = next((line.split("plant: ", 2)[-1].split(";")[0] for line in output
                   if "plant: trip:" in line or "plant: fault:" in line), "")
     return RunResult(int(misses[0]), (mean, jitter, p99, longest),
-                     None if sampler is None else sampler.share(), fault)
+                     None if sampler is None else sampler.share(), fault,
+                     None if sampler is None else sampler.thread_shares())
 
 
 def main() -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=3, help="runs of each kind (default 3)")
+    parser.add_argument("--fifo-priority", type=int, default=0,
+                        help="run the graph's nodes at this SCHED_FIFO priority, as the real-time "
+                        "deployment does (docs/deployment.md; needs root); default 0: the plain "
+                        "scheduler. The view always runs at the plain scheduler.")
     args = parser.parse_args()
     interfaces = [line.split(":")[0].strip()
                   for line in Path("/proc/self/net/dev").read_text().splitlines()[2:]]
@@ -206,7 +251,7 @@ def main() -> int:
     results: dict[bool, list[RunResult]] = {False: [], True: []}
     with tempfile.TemporaryDirectory(prefix="bench_view_") as tmp:
         scenario = Path(tmp) / "eight_circles.yaml"
-        scenario.write_text(json.dumps(eight_circles()))
+        scenario.write_text(json.dumps(eight_circles(fifo_priority=args.fifo_priority)))
         for i in range(args.runs):
             for with_view in (False, True):  # interleaved: a load change hits both alike
                 result = run_once(scenario, Path(tmp) / f"run{i}_{int(with_view)}",
@@ -215,6 +260,12 @@ def main() -> int:
                 cpu = "" if result.view_cpu_share is None else \
                     f", view CPU {100 * result.view_cpu_share:.1f} % of a core"
                 cpu += f"; ENDED EARLY: {result.fault}" if result.fault else ""
+                if with_view and CLIENT_CPU_S:
+                    cpu += f"; the client (this process) took {CLIENT_CPU_S[-1]:.2f} CPU s"
+                if result.view_threads:
+                    cpu += " (threads: " + ", ".join(
+                        f"{name} {100 * share:.1f}" for name, share in
+                        result.view_threads.items() if share > 0.0) + ")"
                 print(f"run {i + 1} {'with view+client' if with_view else 'without view    '}: "
                       f"deadline misses {result.misses}, period mean/jitter/p99/max "
                       f"{'/'.join(f'{v:.0f}' for v in result.period)} us{cpu}", flush=True)

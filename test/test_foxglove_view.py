@@ -107,9 +107,14 @@ class TopicRecord:
         self.node.destroy_node()
 
 
-async def _client(port: int, on_first_frame: Any, timeout: float) -> dict[str, list[Any]]:
-    """Subscribe to every advertised channel; return the decoded messages by topic."""
+async def _client(port: int, on_laws_known: Any, timeout: float) -> dict[str, list[Any]]:
+    """Subscribe to every advertised channel; return the decoded messages by topic.
+
+    ``on_laws_known`` is called once the view has shown the law of every axis (it asks the axis
+    nodes at start-up; a switch before its answer would show as the initial law).
+    """
     received: dict[str, list[Any]] = defaultdict(list)
+    laws_known = False
     topics: dict[int, str] = {}
     deadline = time.monotonic() + timeout
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
@@ -129,9 +134,12 @@ async def _client(port: int, on_first_frame: Any, timeout: float) -> dict[str, l
                 assert raw[0] == MESSAGE_DATA, f"unexpected binary opcode {raw[0]}"
                 subscription, _log_time = struct.unpack_from("<IQ", raw, 1)
                 topic = topics[subscription]
-                if not received[topic] and topic == "/cnc/view/axis/x":
-                    on_first_frame()
-                received[topic].append(json.loads(raw[13:]))
+                payload = json.loads(raw[13:])
+                if not laws_known and topic == "/cnc/view/law" and set(payload["laws"]) == set(
+                        AXES):
+                    laws_known = True
+                    on_laws_known()
+                received[topic].append(payload)
         except websockets.ConnectionClosed:
             pass  # the view exits at the end of the run
     return dict(received)

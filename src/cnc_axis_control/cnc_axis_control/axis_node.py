@@ -1,7 +1,8 @@
 """The axis node: one per axis, runs the selected law each sample (thin wrapper, no math).
 
 Subscribes /cnc/reference (chunks) and /cnc/joint_states; for every y(k) it publishes
-u(k) on /cnc/<axis>/command as soon as the reference window r(k..k+preview) is buffered. A
+u(k) on /cnc/<axis>/command as soon as the reference window r(k..k+preview) is buffered, and
+the same message on /cnc/<axis>/display for the displayed samples (``display_rate``). A
 re-sent y(k) gets the same u(k) again. Parameters are validated as a whole: a rejected change
 leaves the running law untouched, an accepted one rebuilds the law and hands the running state
 over (bumpless), effective from the next sample, or from the sample ``switch.at_sample`` set
@@ -37,10 +38,13 @@ from cnc_common.interface import (
     SampleGrid,
     check_in_range,
     command_topic,
+    display_every,
+    display_topic,
 )
 from cnc_common.ros_codecs import decode_reference
 from cnc_common.ros_interface import (
     ACK_TIMEOUT,
+    DISPLAY_QOS,
     LATCHED_QOS,
     NEWEST_QOS,
     REFERENCE_QOS,
@@ -80,6 +84,10 @@ class AxisNode(GraphNode):
         self._scheduled: ScheduledSwitch[tuple[AxisSettings, AxisController]] | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._pub = self.create_publisher(JointState, command_topic(self.axis), STREAM_QOS)
+        rate = self.settings.display_rate
+        self._display_every = display_every(self.ts, rate) if rate > 0.0 else 0
+        self._pub_display = self.create_publisher(
+            JointState, display_topic(self.axis), DISPLAY_QOS) if rate > 0.0 else None
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference,
                                  REFERENCE_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
@@ -187,17 +195,21 @@ class AxisNode(GraphNode):
         sample = AxisSample(k, measured, window[0], window[1], window[2])
         command = self.law.update(sample)
         self.state = Handover(k, command, sample.error, measured)
-        self._publish_command(k, command, measured)
+        data = self._publish_command(k, command, measured)
+        if self._pub_display is not None and k % self._display_every == 0:
+            self._pub_display.publish(data)
         self.references.trim(k)
         if self.end_sample is not None and k >= self.end_sample - 1 and \
                 self.settings.exit_at_end:
             self._pub.wait_for_all_acked(ACK_TIMEOUT)
             self.finish()
 
-    def _publish_command(self, k: int, command: float, measured: float) -> None:
+    def _publish_command(self, k: int, command: float, measured: float) -> bytes:
+        """Publish u(k) with the measurement it was computed from; return the message bytes."""
         sec, nanosec = self.grid.stamp(k)
-        self._pub.publish(encode_joint_state(sec, nanosec, self._name, [measured], (),
-                                             [command]))
+        data = encode_joint_state(sec, nanosec, self._name, [measured], (), [command])
+        self._pub.publish(data)
+        return data
 
     def _on_watchdog(self) -> None:
         last = self._last_sample_time

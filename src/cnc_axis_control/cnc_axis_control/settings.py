@@ -85,6 +85,11 @@ class AxisSettings:
     preview: int = setting(20, "Future reference samples the node waits for beyond k.",
                            "samples", 0, 10000, read_only=True)
     model: ModelSettings = field(default_factory=ModelSettings, metadata=GROUP)
+    display_rate: float = setting(
+        50.0, "Rate of the display topic /cnc/<axis>/display (the command of every "
+        "round(1/(ts * display_rate))-th sample, for live views); 0 turns it off.", "Hz", 0.0,
+        1.0e5, read_only=True,
+    )
     peer_timeout: float = setting(5.0, "Fault when joint_states stop for this long mid-run.",
                                   "s", 0.01, 3600.0)
     exit_at_end: bool = setting(True, "Exit cleanly after the last sample of the program.")

@@ -7,6 +7,9 @@ package (simulated or driver-backed alike):
   all axes at sample k, stamped ``k * Ts``.
 * ``/cnc/<axis>/command`` (sensor_msgs/JointState): ``effort = [u]`` in V for sample k, stamped
   ``k * Ts``; ``position = [y]`` echoes the measurement it was computed from.
+* ``/cnc/<axis>/display`` (sensor_msgs/JointState, best effort): the same message as the
+  command, for the samples with ``k % display_every(Ts, rate) == 0`` only (about 50 a second):
+  what a live view reads instead of every command.
 * ``/cnc/reference`` (trajectory_msgs/JointTrajectory): a chunk of future samples; the header
   stamp is the first sample's time and ``time_from_start = i * Ts`` for the i-th point.
 * ``/cnc/program`` (std_msgs/String, latched): the running program as JSON.
@@ -28,6 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COMMAND_TOPIC",
+    "DISPLAY_TOPIC",
     "JOINT_STATES_TOPIC",
     "PROGRAM_TOPIC",
     "REFERENCE_TOPIC",
@@ -35,6 +39,8 @@ __all__ = [
     "SampleGrid",
     "check_in_range",
     "command_topic",
+    "display_every",
+    "display_topic",
     "merge_specs",
     "sample_of",
     "stamp_of",
@@ -44,12 +50,34 @@ JOINT_STATES_TOPIC = "/cnc/joint_states"
 REFERENCE_TOPIC = "/cnc/reference"
 PROGRAM_TOPIC = "/cnc/program"
 COMMAND_TOPIC = "/cnc/{axis}/command"
+DISPLAY_TOPIC = "/cnc/{axis}/display"
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
 
 def command_topic(axis: str) -> str:
     """Return the command topic of ``axis``."""
     return COMMAND_TOPIC.format(axis=axis)
+
+
+def display_topic(axis: str) -> str:
+    """Return the display topic of ``axis`` (its command at the display rate)."""
+    return DISPLAY_TOPIC.format(axis=axis)
+
+
+def display_every(ts: float, rate_hz: float) -> int:
+    """Return the samples between two displayed samples at sample time ``ts`` (s), ``rate_hz``.
+
+    A sample ``k`` is displayed when ``k % display_every(ts, rate_hz) == 0``; at least 1 (every
+    sample) when the rate reaches the sample rate.
+
+    Raises:
+        ConfigError: ``ts`` or ``rate_hz`` is not positive and finite.
+    """
+    if not (math.isfinite(ts) and ts > 0.0):
+        raise ConfigError(f"sample time ts={ts!r} s must be positive")
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ConfigError(f"display rate {rate_hz!r} Hz must be positive")
+    return max(1, round(1.0 / (ts * rate_hz)))
 
 
 def sample_period_ns(ts: float) -> int:

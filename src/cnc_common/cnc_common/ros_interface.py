@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ACK_TIMEOUT",
+    "DISPLAY_QOS",
     "LATCHED_QOS",
     "NEWEST_QOS",
     "REFERENCE_QOS",
@@ -67,6 +68,11 @@ STREAM_QOS = QoSProfile(
 # answers the newest sample next instead of working through a backlog of stale ones.
 NEWEST_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
+# The axes' display topics: best effort, so a slow view never holds a writer back; a few seconds
+# of displayed samples deep.
+DISPLAY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=256, reliability=ReliabilityPolicy.BEST_EFFORT
 )
 # Reference chunks: late subscribers get the recent chunks (the interpolator stays a few ahead).
 REFERENCE_QOS = QoSProfile(

@@ -1,9 +1,18 @@
 """Sample stamps and parameter specs of the graph contract."""
 
+import math
+
 import pytest
 
 from cnc_common.errors import ConfigError
-from cnc_common.interface import ParamSpec, check_in_range, merge_specs, sample_of, stamp_of
+from cnc_common.interface import (
+    ParamSpec,
+    check_in_range,
+    display_every,
+    merge_specs,
+    sample_of,
+    stamp_of,
+)
 
 
 @pytest.mark.parametrize("ts", [1e-3, 2.5e-4, 0.01])
@@ -34,3 +43,21 @@ def test_conflicting_declarations_are_rejected() -> None:
     assert merge_specs([[a], [a]]) == {"kp": a}
     with pytest.raises(ConfigError, match="declared twice"):
         merge_specs([[a], [b]])
+
+
+@pytest.mark.parametrize(("ts", "rate", "period_s"), [
+    (0.001, 50.0, 0.02), (0.0005, 50.0, 0.02), (0.001, 30.0, 0.033), (0.001, 2000.0, 0.001)])
+def test_display_every_is_the_sample_count_nearest_the_display_period(
+        ts: float, rate: float, period_s: float) -> None:
+    every = display_every(ts, rate)
+    # The displayed period is the whole number of samples nearest 1/rate, never below one sample.
+    assert every >= 1
+    assert abs(every * ts - period_s) <= ts / 2 + 1e-12
+
+
+@pytest.mark.parametrize(("ts", "rate", "quantity"), [(0.0, 50.0, "sample time"),
+                                                      (0.001, 0.0, "display rate"),
+                                                      (0.001, math.nan, "display rate")])
+def test_display_every_refuses_non_positive_inputs(ts: float, rate: float, quantity: str) -> None:
+    with pytest.raises(ConfigError, match=quantity):
+        display_every(ts, rate)

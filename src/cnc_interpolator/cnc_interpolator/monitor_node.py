@@ -1,14 +1,13 @@
 """The contour monitor: geometric contour error per sample, /diagnostics, and the results file.
 
-Subscribes /cnc/program and /cnc/joint_states. A G-code run (the description has a ``part``
-entry) is judged against the commanded path, blends included, with the blend's deviation from
-the programmed path and the G-code lines of the largest errors in the results. Every
-``diagnostics_every`` samples it publishes the current and maximum contour error on
-/diagnostics; after the last sample it writes the
-results JSON (``results_file``) and the per-sample trace (``trace_file``, .npz). A run cut short
-(a fault, a signal) still writes both, up to its last sample, marked ``faulted`` with the fault
-text (the run's fault log, :mod:`cnc_common.faults`). All math is in
-:mod:`cnc_interpolator.results`.
+Subscribes /cnc/program, and /cnc/joint_states once the program is in. A G-code run (the
+description has a ``part`` entry) is judged against the commanded path, blends included, with
+the blend's deviation from the programmed path and the G-code lines of the largest errors in
+the results. Every ``diagnostics_every`` samples it publishes the current and maximum contour
+error on /diagnostics; after the last sample it writes the results JSON (``results_file``) and
+the per-sample trace (``trace_file``, .npz). A run cut short (a fault, a signal) still writes
+both, up to its last sample, marked ``faulted`` with the fault text (the run's fault log,
+:mod:`cnc_common.faults`). All math is in :mod:`cnc_interpolator.results`.
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ import json
 import math
 import sys
 import time
-from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -60,8 +58,6 @@ if TYPE_CHECKING:
 
 __all__ = ["SPECS", "MonitorNode", "main"]
 
-EARLY_SAMPLES = 100_000  # samples kept while the program has not arrived yet
-
 SPECS = [
     ParamSpec("results_file", "", "Where to write the results JSON at the end; empty: nowhere.",
               read_only=True),
@@ -88,7 +84,6 @@ class MonitorNode(GraphNode):
         self.program: Program | None = None
         self.part: dict[str, Any] | None = None  # the G-code entry of the run description
         self.grid: SampleGrid | None = None
-        self._early: deque[bytes] = deque(maxlen=EARLY_SAMPLES)
         self.ts = 0.0
         self.axes: tuple[str, ...] = ()
         self._measured = np.empty((0, 2))
@@ -100,9 +95,10 @@ class MonitorNode(GraphNode):
         self._wall_start: float | None = None
         self._written = False  # the results file is written (complete, or up to a fault)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # joint_states is subscribed once the program is in: the plant starts only when all its
+        # subscribers are matched, so no sample can reach the monitor before the program (a
+        # fault right after the start used to find samples but no program, and nothing to keep).
         self.create_subscription(String, PROGRAM_TOPIC, self._on_program, LATCHED_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
-                                 STREAM_QOS, raw=True)
 
     def _on_program(self, msg: String) -> None:
         try:
@@ -125,10 +121,8 @@ class MonitorNode(GraphNode):
                 self.create_subscription(
                     JointState, command_topic(axis),
                     functools.partial(self._on_command, column), STREAM_QOS, raw=True)
-        early = list(self._early)
-        self._early.clear()
-        for data in early:
-            self._on_joint_states(data)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
+                                 STREAM_QOS, raw=True)
 
     def _on_command(self, column: int, data: bytes) -> None:
         assert self.grid is not None
@@ -141,9 +135,7 @@ class MonitorNode(GraphNode):
             self.get_logger().error(f"monitor: ignoring command: {error}")
 
     def _on_joint_states(self, data: bytes) -> None:
-        if self.grid is None:
-            # The latched program can arrive after the first samples: keep them until then.
-            self._early.append(data)
+        if self.grid is None:  # never: subscribed once the program is in
             return
         try:
             msg = decode_joint_state(data)

@@ -4,9 +4,10 @@ The graph runs at the sample rate (1 kHz); a display needs about 50 frames per s
 keeps only the samples it will show: those with ``k % every == 0`` (:class:`Decimator`). A
 :class:`FrameAssembler` collects, for each such sample, what the graph carried at that sample:
 the measured positions (``/cnc/joint_states``, or the echo of them that every axis's command
-carries), the reference (``/cnc/reference`` chunks) and every axis's command
-(``/cnc/<axis>/command``). A frame is complete once all are in; the following error is
-``reference - measured`` (mm, shown in µm).
+carries), the reference (``/cnc/reference`` chunks) and every axis's command (the axis nodes
+publish those of the displayed samples on ``/cnc/<axis>/display``, by the same rule,
+:func:`cnc_common.interface.display_every`). A frame is complete once all are in; the
+following error is ``reference - measured`` (mm, shown in µm).
 
 The XY path with the deviation magnified (as the report draws it, ISO 230-4 style): each measured
 point p moves to ``q + M (p - q)``, q its nearest point on the programmed path (exact, from the
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cnc_common.errors import ConfigError
+from cnc_common.interface import display_every
 from cnc_interpolator.contour import bounding_boxes
 from cnc_interpolator.geometry import Arc
 
@@ -68,7 +70,7 @@ class Decimator:
     @property
     def every(self) -> int:
         """Samples per frame (at least 1)."""
-        return max(1, round(1.0 / (self.ts * self.rate_hz)))
+        return display_every(self.ts, self.rate_hz)
 
     def wants(self, k: int) -> bool:
         """True when sample ``k`` is shown."""

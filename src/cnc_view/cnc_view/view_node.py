@@ -8,28 +8,26 @@ Channels (JSON, log time = sample time k * Ts):
 * ``/cnc/view/law``: the law of each axis and every switch seen;
 * ``/cnc/view/diagnostics``: the graph's /diagnostics statuses.
 
-The per-sample topics are read without per-sample callbacks: a second node that no executor
-spins holds best-effort readers of the axes' commands, and a timer at the display rate drains
-them, peeking at each sample's stamp and decoding only the shown samples. A command carries
-u(k) and the measurement y(k) it was computed from (the contract), so the view needs no reader
-of ``/cnc/joint_states``: it costs a third less, and it is never counted among the plant's
-``min_subscribers`` in place of the monitor or a recorder. The graph never waits for the view
-(best effort).
+The view reads no per-sample topic: every axis node publishes its command of the displayed
+samples on ``/cnc/<axis>/display`` (``display_rate``, 50 Hz by default, the view's ``rate``), and
+the view subscribes to those (best effort) and to the reference chunks. A command carries u(k)
+and the measurement y(k) it was computed from (the contract), so the view needs no reader of
+``/cnc/joint_states``: it is never counted among the plant's ``min_subscribers`` in place of the
+monitor or a recorder, and the graph never waits for it.
 The server listens on 127.0.0.1 unless ``host`` says otherwise.
 """
 
 from __future__ import annotations
 
-import struct
+import functools
+import os
 import sys
 from typing import TYPE_CHECKING, Any
 
 import foxglove
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -41,9 +39,15 @@ from cnc_common.interface import (
     REFERENCE_TOPIC,
     ParamSpec,
     SampleGrid,
-    command_topic,
+    display_topic,
 )
-from cnc_common.ros_interface import LATCHED_QOS, REFERENCE_QOS, GraphNode, run_nodes
+from cnc_common.ros_interface import (
+    DISPLAY_QOS,
+    LATCHED_QOS,
+    REFERENCE_QOS,
+    GraphNode,
+    run_nodes,
+)
 from cnc_interpolator.errors import PathError
 from cnc_interpolator.program_io import parse_run
 from cnc_view.frames import (
@@ -57,17 +61,11 @@ from cnc_view.frames import (
 from cnc_view.trajectory_cdr import decode_trajectory_positions
 
 if TYPE_CHECKING:
-    from rclpy.subscription import Subscription
     from rclpy.task import Future
 
 __all__ = ["CHANNEL_PREFIX", "SPECS", "ViewNode", "main"]
 
 CHANNEL_PREFIX = "/cnc/view/"
-# Readers of the per-sample topics: best effort (the graph never waits for the view), deep
-# enough for one display period of samples at 10 kHz.
-TAP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1024,
-                     reliability=ReliabilityPolicy.BEST_EFFORT)
-_STAMP = struct.Struct("<iI")  # header.stamp right after the 4-byte CDR encapsulation header
 LAW_EVERY_S = 1.0  # the law channel is repeated this often (a client that joins late sees it)
 
 SPECS = [
@@ -75,7 +73,8 @@ SPECS = [
               "computer only; 0.0.0.0: every interface).", read_only=True),
     ParamSpec("port", 8765, "TCP port of the WebSocket server (0: any free port).", "",
               0, 65535, read_only=True),
-    ParamSpec("rate", 50.0, "Display rate: frames per second of sample time.", "Hz", 1.0,
+    ParamSpec("rate", 50.0, "Display rate: frames per second of sample time; the axis nodes' "
+              "display_rate (the samples they publish on /cnc/<axis>/display).", "Hz", 1.0,
               1000.0, read_only=True),
     ParamSpec("magnification", 100.0, "Magnification of the contour deviation in the XY path.",
               "", 1.0, 1.0e6),
@@ -120,8 +119,7 @@ class ViewNode(GraphNode):
             name="cnc view", host=str(self._param("host")), port=int(self._param("port")),
             context=self._fox)
         self._channels: dict[str, foxglove.Channel] = {}
-        self._tap = Node("view_tap", context=self.context)  # no executor spins it
-        self._taps: list[tuple[str, Subscription]] = []
+        self._wrong_sample_reported = False
         self.grid: SampleGrid | None = None
         self.assembler: FrameAssembler | None = None
         self.magnifier: PathMagnifier | None = None
@@ -176,8 +174,9 @@ class ViewNode(GraphNode):
         self.grid, self.axes, self.end_sample = SampleGrid(ts), tuple(axes), n
         self.assembler, self.magnifier = FrameAssembler(axes, decimator), magnifier
         for axis in axes:
-            self._taps.append((axis, self._tap.create_subscription(
-                JointState, command_topic(axis), _ignore, TAP_QOS, raw=True)))
+            self.create_subscription(JointState, display_topic(axis),
+                                     functools.partial(self._on_display, axis), DISPLAY_QOS,
+                                     raw=True)
             self._param_clients.append((axis, AsyncParameterClient(self, f"axis_{axis}"), None))
         # Every channel exists from now on, so a client sees them all advertised at once.
         suffixes = [f"axis/{a}" for a in axes] + ["law", "diagnostics"]
@@ -227,24 +226,25 @@ class ViewNode(GraphNode):
             self._log("law", self.laws.payload(self._newest), self._newest)
 
     # ----------------------------------------------------------------- the display tick
-    def _drain(self) -> None:
-        assert self.assembler is not None
-        assert self.grid is not None
-        every = self.assembler.decimator.every
-        for axis, subscription in self._taps:
-            while True:
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, True)
-                if taken is None:
-                    break
-                data: bytes = taken[0]
-                sec, nanosec = _STAMP.unpack_from(data, 4)
-                k = self.grid.sample(sec, nanosec)
-                self._newest = max(self._newest, k)
-                if k % every:
-                    continue
-                message = decode_joint_state(data)
-                self.assembler.add_command(axis, k, message.effort[0], message.position[0])
+    def _on_display(self, axis: str, data: bytes) -> None:
+        """Take ``axis``'s command of one displayed sample."""
+        if self.grid is None or self.assembler is None:
+            return
+        try:
+            message = decode_joint_state(data)
+            k = self.grid.sample(message.sec, message.nanosec)
+            command, measured = message.effort[0], message.position[0]
+        except (ValueError, IndexError, ConfigError) as error:
+            self.get_logger().error(f"view: ignoring a malformed display sample: {error}")
+            return
+        self._newest = max(self._newest, k)
+        if not self.assembler.decimator.wants(k) and not self._wrong_sample_reported:
+            self._wrong_sample_reported = True
+            self.get_logger().error(
+                f"view: axis {axis} displays sample {k}, not a multiple of the view's "
+                f"{self.assembler.decimator.every} samples: set the view's rate to the axis "
+                "nodes' display_rate")
+        self.assembler.add_command(axis, k, command, measured)
 
     def _collect_initial_laws(self) -> None:
         for entry in list(self._param_clients):
@@ -266,10 +266,6 @@ class ViewNode(GraphNode):
     def _on_tick(self) -> None:
         if self.assembler is None or self.grid is None or self.finished.done():
             return
-        try:
-            self._drain()
-        except (ValueError, IndexError, ConfigError) as error:
-            self.get_logger().error(f"view: ignoring a malformed sample: {error}")
         self._collect_initial_laws()
         for frame in self.assembler.take_complete():
             payloads = frame_payloads(frame, self.axes, self.grid.ts, self.magnifier,
@@ -283,8 +279,9 @@ class ViewNode(GraphNode):
         if now >= self._law_due and self.laws.laws:
             self._law_due = now + LAW_EVERY_S
             self._publish_law()
-        if self.end_sample is not None and self._newest >= self.end_sample - 1:
-            # One more tick after the last sample: its commands and chunk are in by then.
+        every = self.assembler.decimator.every
+        if self.end_sample is not None and self._newest >= (self.end_sample - 1) // every * every:
+            # One more tick after the last shown sample: its commands and chunk are in by then.
             self._ticks_after_end += 1
             if self._ticks_after_end > 1 and self._param("exit_at_end"):
                 self.get_logger().info(f"view: run of {self.end_sample} samples shown")
@@ -293,7 +290,6 @@ class ViewNode(GraphNode):
     def destroy_node(self) -> None:
         """Stop the server and the readers."""
         self.server.stop()
-        self._tap.destroy_node()
         super().destroy_node()
 
 
@@ -302,13 +298,24 @@ def _level(level: bytes | int) -> int:
     return level[0] if isinstance(level, bytes) else int(level)
 
 
-def _ignore(data: bytes) -> None:
-    """Callback of the drained readers; never called (no executor spins their node)."""
-    del data
+#: The view's niceness: below the graph's nodes, so its wake-ups never preempt the loop's.
+VIEW_NICE = 10
+
+
+def yield_to_the_machine() -> None:
+    """Run this process (every thread it starts from now on) below the machine's nodes.
+
+    SCHED_BATCH (no preemption of a running task at wake-up) at niceness ``VIEW_NICE``: on the
+    plain scheduler the view's 250 wake-ups a second otherwise preempt the per-sample loop's
+    processes (measured with ``scripts/bench_view.py``). Nodes at SCHED_FIFO are above both.
+    """
+    os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    os.nice(VIEW_NICE - os.nice(0))
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the view node, as ``ros2 run cnc_view view`` would."""
+    """Run the view node, as ``ros2 run cnc_view view`` would (below the machine's nodes)."""
+    yield_to_the_machine()
     sys.exit(run_nodes([ViewNode], args=args))
 
 
