@@ -6,7 +6,8 @@ same topic names, so two workers' graphs would meet on DDS and cross-talk. Each 
 therefore gets its own ``ROS_DOMAIN_ID`` (its RTPS ports differ; participants of different
 domains never match), set before any test creates an rclpy context or starts a node, which
 inherits it. Tests that set their own domain (the two-host network tests, in namespaces of
-their own) are not affected; the graph tests of test/ run in one process after them.
+their own) are not affected; the ``timing`` tests run in a pytest process of their own beside
+the workers, in the default domain.
 """
 
 from __future__ import annotations

@@ -18,24 +18,41 @@ echo "== mypy"
 mypy src/cnc_common/cnc_common src/cnc_sim_plant/cnc_sim_plant src/cnc_axis_control/cnc_axis_control \
   src/cnc_interpolator/cnc_interpolator src/cnc_identification/cnc_identification \
   src/cnc_view/cnc_view tools/cnc_tools
-# Two phases (arguments given: one pytest run with them). First every test not marked `graph`
-# (the packages' src/*/test, with a few lockstep graph tests, and the ROS-free tests of test/) on
-# pytest-xdist workers (CNC_TEST_WORKERS, default 3; 0: one process); each worker has its own
-# ROS_DOMAIN_ID (conftest.py) and a file's tests stay on one worker. Then the graph tests of
-# test/ (test/conftest.py marks them) in one process: they run real-time loops, HAL and races
-# between live parameter calls and a lockstep graph, which other workers' load would disturb.
+# Two kinds of pytest run at once (arguments given: one pytest run with them).
+# - The tests marked `timing` (real time, HAL, live calls raced against a run, measured rates and
+#   stop times) run one file after another, a pytest process per file, at normal priority; their
+#   real-time nodes run at SCHED_FIFO. A process per file: a test process that hangs in Fast DDS
+#   (a known deadlock when remote participants leave while a writer is destroyed) is ended by
+#   pytest-timeout's thread method and takes only its own file with it.
+# - Beside them every other test (the packages' src/*/test, the lockstep graph tests and the
+#   ROS-free tests of test/) runs on pytest-xdist workers (CNC_TEST_WORKERS, default 2; 0: one
+#   process) at niceness 15, so that they take only the CPU the timing tests leave; each worker
+#   has its own ROS_DOMAIN_ID (conftest.py), a file's tests on one worker.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 if [ "$#" -gt 0 ]; then
   echo "== pytest $* (in a loopback-only network namespace)"
   exec unshare -n bash -c 'ip link set lo up && exec "$@"' _ python -m pytest "$@"
 fi
-workers="${CNC_TEST_WORKERS:-3}"
+workers="${CNC_TEST_WORKERS:-2}"
 xdist=""
 if [ "$workers" != 0 ]; then xdist="-n $workers --dist loadfile"; fi
+timing_log="$(mktemp -t cnc-timing-tests.XXXXXX.log)"
 exec unshare -n bash -c '
 ip link set lo up
-echo "== pytest -m \"not graph\" (in a loopback-only network namespace, workers: $1)"
-python -m pytest $2 -m "not graph"; parallel=$?
-echo "== pytest -m graph (the graph tests, one process)"
-python -m pytest -m graph; graph=$?
-[ "$parallel" = 0 ] && [ "$graph" = 0 ]' _ "$workers" "$xdist"
+files=$(python -m pytest -p no:cacheprovider -m timing --collect-only -q | grep "::" | cut -d: -f1 | sort -u)
+echo "== pytest -m timing, one process per file, beside the rest (its output follows theirs): $(echo $files)"
+(
+  status=0
+  for file in $files; do
+    python -m pytest -p no:cacheprovider -m timing --timeout-method=thread "$file" || status=1
+  done
+  exit $status
+) > "$3" 2>&1 &
+timing_pid=$!
+echo "== pytest -m \"not timing\" (workers: $1, niceness 15)"
+nice -n 15 python -m pytest $2 -m "not timing"; rest=$?
+wait "$timing_pid"; timing=$?
+echo "== pytest -m timing (output)"
+cat "$3"
+echo "== timing tests: $([ "$timing" = 0 ] && echo passed || echo FAILED)"
+[ "$rest" = 0 ] && [ "$timing" = 0 ]' _ "$workers" "$xdist" "$timing_log"

@@ -1,9 +1,11 @@
 """Fixtures of the graph tests (helpers live in graph_helpers.py), and which tests are graph tests.
 
-Every test under test/ is a graph test (marked ``graph``: it starts ROS node processes, runs
-real time or races live calls against a lockstep graph) unless its module or the test itself
-is marked ``ros_free``. ``scripts/test.sh`` runs the tests not marked ``graph`` on several
-pytest-xdist workers first, then the graph tests in one process.
+Every test under test/ is a graph test (marked ``graph``: it starts ROS node processes) unless
+its module or the test itself is marked ``ros_free``. The graph tests that run on the wall clock
+(real time, HAL, a live call raced against a run, a measured rate or stop time) are marked
+``timing`` in their modules. ``scripts/test.sh`` runs the ``timing`` tests one after another in
+one process while every other test runs on pytest-xdist workers; a real-time run's nodes are at
+SCHED_FIFO (graph_helpers.TEST_FIFO_PRIORITY), above the workers' load.
 """
 
 from __future__ import annotations

@@ -75,6 +75,13 @@ def write_scenario(path: Path, scenario: dict[str, Any]) -> Path:
 #: and trips its following-error limit. Below cyclictest's 90.
 TEST_FIFO_PRIORITY = 60
 
+#: Execution of the lockstep runs that do not choose one: composed (one process) takes about
+#: 40 % less CPU than isolated and is bit-identical to it (test_graph_determinism). Tests that
+#: signal a node's process, or observe the graph from a test-side node (which the plant does
+#: not wait for: in one process the graph starts before the observer has matched), say
+#: ``execution: isolated``; real-time runs keep the launcher's default (isolated).
+TEST_EXECUTION = "composed"
+
 
 def runs_in_real_time(scenario: dict[str, Any], extra: tuple[str, ...]) -> bool:
     """True when ``cnc run`` with ``scenario`` and the options ``extra`` runs on the wall clock."""
@@ -87,8 +94,12 @@ def start_job(scenario: dict[str, Any], run_dir: Path, *extra: str) -> subproces
     """Start ``cnc run`` of ``scenario`` in ``run_dir``; real time at SCHED_FIFO (see above).
 
     A scenario with its own ``realtime`` key keeps it (a test of the plain scheduler says so).
+    A lockstep scenario without an ``execution`` key runs composed (see ``TEST_EXECUTION``).
     """
     run_dir.mkdir(parents=True, exist_ok=True)
+    if "execution" not in scenario and "--execution" not in extra and \
+            not runs_in_real_time(scenario, extra):
+        scenario = {**scenario, "execution": TEST_EXECUTION}
     if runs_in_real_time(scenario, extra) and "realtime" not in scenario:
         scenario = {**scenario, "realtime": {"fifo_priority": TEST_FIFO_PRIORITY}}
     path = write_scenario(run_dir / "scenario.yaml", scenario)

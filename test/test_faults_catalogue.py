@@ -23,6 +23,7 @@ import subprocess
 import time
 from typing import TYPE_CHECKING, NamedTuple
 
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from graph_helpers import node_pid, start_job, stop_job
@@ -32,6 +33,8 @@ from sensor_msgs.msg import JointState
 
 from cnc_common.interface import JOINT_STATES_TOPIC, command_topic
 from cnc_common.ros_interface import STREAM_QOS
+
+pytestmark = pytest.mark.timing
 
 if TYPE_CHECKING:
     from collections.abc import Callable

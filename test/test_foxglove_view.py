@@ -33,6 +33,8 @@ from cnc_common.interface import JOINT_STATES_TOPIC, REFERENCE_TOPIC, command_to
 from cnc_common.ros_codecs import decode_reference
 from cnc_common.ros_interface import REFERENCE_QOS, STREAM_QOS, make_executor
 
+pytestmark = pytest.mark.timing
+
 if TYPE_CHECKING:
     from rclpy.context import Context
 
@@ -158,7 +160,8 @@ def test_view_channels_match_the_topics_at_the_same_sample(tmp_path: Path,
         line = read_until(view, "Foxglove WebSocket server on ws://127.0.0.1:", timeout=60.0)
         port = int(line.rsplit(":", 1)[1])
         # A long program (two circles) so the client is surely connected mid-run.
-        job = start_job({"name": "view", "program": "contours/test_part.yaml"}, tmp_path / "run")
+        job = start_job({"name": "view", "program": "contours/test_part.yaml",
+                         "execution": "isolated"}, tmp_path / "run")
         messages = asyncio.run(_client(port, lambda: record.switch("axis_x", "feedforward"),
                                        timeout=120.0))
         output = finish(job, timeout=120.0)

@@ -20,6 +20,7 @@ import time
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pytest
 import rclpy
 from graph_helpers import finish, start_job
 from rclpy.node import Node
@@ -33,6 +34,8 @@ from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_tools.params.switch import switch_axes
+
+pytestmark = pytest.mark.timing
 
 if TYPE_CHECKING:
     import subprocess
@@ -72,7 +75,7 @@ def _start(tmp_path: Path, node: Node,
     # machine (the second must reach the axes before the program ends).
     circles = 4 if mode == "realtime" else 3
     scenario = {"name": f"atomic_switch_{mode}", "program": _program(circles), "machine": LINEAR,
-                "mode": mode}
+                "mode": mode, "execution": "isolated"}
     return commands, start_job(scenario, tmp_path / "run")
 
 

@@ -14,9 +14,12 @@ import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pytest
 from graph_helpers import JobRun, node_pid, read_until, run_job, start_job
 
 from cnc_tools.bags.read import read_run
+
+pytestmark = pytest.mark.timing
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -60,7 +63,8 @@ def _check_kept(run: JobRun, fault: str) -> dict[str, Any]:
 
 
 def test_a_killed_axis_keeps_results_trace_and_bag(tmp_path: Path) -> None:
-    run = _fault_mid_run({"name": "kill", "program": LONG, "record": True}, tmp_path / "run",
+    run = _fault_mid_run({"name": "kill", "program": LONG, "record": True,
+                          "execution": "isolated"}, tmp_path / "run",
                          "axis_x", signal.SIGKILL)
     results = _check_kept(run, "launcher: node axis_x died (killed by SIGKILL)")
     assert f"bag: {run.run_dir / 'bag'}" in run.output

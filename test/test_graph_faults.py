@@ -9,6 +9,8 @@ import time
 import pytest
 from graph_helpers import node_pid, processes_mentioning, read_until, start_job
 
+pytestmark = pytest.mark.timing
+
 # A 60 mm line at 1000 mm/min: long enough (about 4 s of samples) to kill a node mid-run.
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
         "segments": [{"type": "line", "start": [0.0, 0.0], "end": [60.0, 0.0]}]}
@@ -17,7 +19,8 @@ LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
 @pytest.mark.parametrize("node", ["plant", "axis_x", "interpolator", "contour_monitor"])
 def test_killing_a_node_stops_the_graph_naming_it(tmp_path, node: str) -> None:
     run_dir = tmp_path / "run"
-    process = start_job({"name": "kill", "program": LONG}, run_dir)
+    process = start_job({"name": "kill", "program": LONG, "execution": "isolated"},
+                        run_dir)
     read_until(process, "every axis answered sample 0, running", timeout=60.0)
     time.sleep(0.3)  # mid-run
     os.kill(node_pid(run_dir, node), signal.SIGKILL)
@@ -35,7 +38,8 @@ def test_killing_a_node_stops_the_graph_naming_it(tmp_path, node: str) -> None:
 
 def test_a_silent_axis_is_a_plant_fault_naming_it(tmp_path) -> None:
     run_dir = tmp_path / "run"
-    scenario = {"name": "silent", "program": LONG, "machine": {"peer_timeout": 0.5}}
+    scenario = {"name": "silent", "program": LONG, "machine": {"peer_timeout": 0.5},
+                "execution": "isolated"}
     process = start_job(scenario, run_dir)
     read_until(process, "every axis answered sample 0, running", timeout=60.0)
     time.sleep(0.3)

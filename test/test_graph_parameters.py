@@ -15,6 +15,8 @@ from sensor_msgs.msg import JointState
 from cnc_axis_control.registry import law_names
 from cnc_tools.params.tool import ParamToolError, get_parameters, set_parameters
 
+pytestmark = pytest.mark.timing
+
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
         "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]}]}
 

@@ -12,6 +12,7 @@ import time
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from graph_helpers import start_job, stop_job
@@ -23,6 +24,8 @@ from cnc_common.interface import JOINT_STATES_TOPIC, REFERENCE_TOPIC
 from cnc_common.ros_codecs import decode_reference
 from cnc_common.ros_interface import REFERENCE_QOS
 from cnc_sim_plant.safety import AxisLimits, ferror_limit
+
+pytestmark = pytest.mark.timing
 
 if TYPE_CHECKING:
     from pathlib import Path

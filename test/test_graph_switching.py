@@ -37,6 +37,8 @@ from cnc_sim_plant.discrete import DiscreteAxis
 from cnc_sim_plant.machine import Machine, MeasurementChain
 from cnc_tools.params.tool import set_parameters
 
+pytestmark = pytest.mark.timing
+
 PROGRAM = circle_program(10.0, 1000.0)
 LINEAR = {"quantization": 0.0, "saturation": 1000.0}
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
@@ -79,7 +81,7 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
     executor.add_node(node)
     run_dir = tmp_path / "run"
     process = start_job({"name": "switching", "program": program_to_dict(PROGRAM),
-                         "machine": LINEAR}, run_dir)
+                         "machine": LINEAR, "execution": "isolated"}, run_dir)
 
     def spin_until(count: int, timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout

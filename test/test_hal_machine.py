@@ -50,10 +50,10 @@ MACHINE = ROOT / "config" / "hal" / "sim_machine.hal"
 NETS = "hal/plant_nets.hal"
 BLU = 0.001  # mm
 
-pytestmark = pytest.mark.skipif(
+pytestmark = [pytest.mark.timing, pytest.mark.skipif(
     bool(hal_missing_reason() or hal_unavailable_reason()),
     reason=f"LinuxCNC HAL is not installed: {hal_missing_reason() or hal_unavailable_reason()}",
-)
+)]
 
 
 def _gets(signal_name: str) -> str:

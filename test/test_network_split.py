@@ -29,7 +29,8 @@ if TYPE_CHECKING:
     import subprocess
     from collections.abc import Iterator
 
-pytestmark = pytest.mark.skipif(skip_reason() is not None, reason=str(skip_reason()))
+pytestmark = [pytest.mark.timing,
+              pytest.mark.skipif(skip_reason() is not None, reason=str(skip_reason()))]
 
 ROOT = Path(__file__).resolve().parents[1]
 CNC = ROOT / "scripts" / "cnc"

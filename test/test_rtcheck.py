@@ -24,6 +24,8 @@ from cnc_tools.benchmark.rtcheck import (
 )
 from cnc_tools.launching.scenario import ScenarioError, node_parameters, scenario_from_dict
 
+pytestmark = pytest.mark.timing
+
 if TYPE_CHECKING:
     from pathlib import Path
 
