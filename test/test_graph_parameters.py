@@ -17,8 +17,11 @@ from cnc_tools.params.tool import ParamToolError, get_parameters, set_parameters
 
 pytestmark = pytest.mark.timing
 
+# Up and back, 36 s in real time: two new `cnc param` processes must discover the graph while it
+# runs, which took over 15 s each beside the other tests' workers (one run of 18 s ended first).
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
-        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]}]}
+        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]},
+                     {"type": "line", "start": [0.0, 300.0], "end": [0.0, 0.0]}]}
 
 
 def _param(*words: str) -> subprocess.CompletedProcess[str]:
