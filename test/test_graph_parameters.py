@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import time
 
 import numpy as np
 import pytest
 import rclpy
-from graph_helpers import CNC, start_job, stop_job
+from graph_helpers import CNC, ROOT, start_job, stop_job
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -17,18 +18,42 @@ from cnc_tools.params.tool import ParamToolError, get_parameters, set_parameters
 
 pytestmark = pytest.mark.timing
 
-# Up and back, 36 s in real time: two new `cnc param` processes must discover the graph while it
-# runs, which took over 15 s each beside the other tests' workers (one run of 18 s ended first).
 LONG = {"feedrate": 1000.0, "acceleration": 1000.0, "settle_time": 0.3,
-        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]},
-                     {"type": "line", "start": [0.0, 300.0], "end": [0.0, 0.0]}]}
+        "segments": [{"type": "line", "start": [0.0, 0.0], "end": [0.0, 300.0]}]}
+AXIS_NODE = ROOT / "install" / "cnc_axis_control" / "lib" / "cnc_axis_control" / "axis_controller"
 
 
 def _param(*words: str) -> subprocess.CompletedProcess[str]:
-    # A new process discovers the graph anew: seconds, more on a loaded machine (the suite runs
-    # on several workers); the default wait of the command line is 15 s.
-    return subprocess.run([str(CNC), "param", "--timeout", "45", *words], capture_output=True,
-                          text=True, timeout=90, check=False)
+    # A new process discovers the graph anew: seconds, and over 45 s beside the other tests'
+    # workers (the default wait of the command line is 15 s).
+    return subprocess.run([str(CNC), "param", "--timeout", "90", *words], capture_output=True,
+                          text=True, timeout=120, check=False)
+
+
+def test_the_parameter_tool_lists_ranges_and_converts_or_refuses_values() -> None:
+    # As a user runs it, against an axis node started on its own (it waits for a plant; no run
+    # ends under the tool's discovery, which beside the other tests took longer than a run).
+    # (`axis:=y` would be YAML's true: the axis name is quoted.)
+    node = subprocess.Popen([str(AXIS_NODE), "--ros-args", "-r", "__node:=axis_y", "-p",
+                             "axis:='y'"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    try:
+        listed = _param("list", "/axis_y")
+        assert listed.returncode == 0, listed.stderr
+        assert "kp" in listed.stdout
+        assert "[V/mm]" in listed.stdout
+        refused = _param("set", "/axis_y", "kp", "500")  # an integer word for a double
+        assert refused.returncode == 1
+        assert "kp: rejected:" in refused.stdout
+        assert "500" in refused.stdout
+        accepted = _param("set", "/axis_y", "kp", "6")  # converted to 6.0, lossless
+        assert accepted.returncode == 0, accepted.stdout + accepted.stderr
+        got = _param("get", "/axis_y", "kp")
+        assert "kp: 6.0" in got.stdout
+    finally:
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=10)
+    assert node.returncode in (0, 130), output
 
 
 def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:
@@ -53,15 +78,8 @@ def test_live_gain_change_and_rejections(tmp_path, ros_context) -> None:
         output = stop_job(process)
         pytest.fail(f"{len(commands)} commands of axis_y seen within 60 s; the run:\n{output}")
 
-    # The command-line tool, as a user runs it ...
-    listed = _param("list", "/axis_y")
-    assert "kp" in listed.stdout
-    assert "[V/mm]" in listed.stdout
-    refused = _param("set", "/axis_y", "kp", "500")  # an integer word for a double: converted
-    assert refused.returncode == 1
-    assert "kp: rejected:" in refused.stdout
-    assert "500" in refused.stdout
-    # ... and its functions, called from this node (no start-up delay per call).
+    # The parameter tool's functions, called from this node (discovered already; a new process
+    # per call is the test above).
     [(_, ok, reason)] = set_parameters(node, "/axis_y", [("controller", "pid")])
     assert not ok
     assert "controller='pid' is not one of" in reason
