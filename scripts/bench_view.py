@@ -91,6 +91,7 @@ class RunResult:
     view_cpu_share: float | None
     fault: str = ""
     view_threads: dict[str, float] | None = None
+    client_cpu_s: float | None = None
 
 
 class CpuSampler(threading.Thread):
@@ -137,12 +138,8 @@ class CpuSampler(threading.Thread):
         return dict(sorted(shares.items(), key=lambda item: -item[1]))
 
 
-CLIENT_CPU_S: list[float] = []  # the client thread's CPU seconds, one entry per run
-
-
-async def _client(port: int, stop: threading.Event) -> int:
-    """Subscribe to every channel until ``stop``; return the number of messages received."""
-    count = 0
+async def _client(port: int, stop: threading.Event) -> float:
+    """Subscribe to every channel until ``stop``; return the client's CPU time, s."""
     started = time.thread_time()
     async with websockets.connect(f"ws://127.0.0.1:{port}",
                                   subprotocols=[Subprotocol("foxglove.sdk.v1"),
@@ -163,10 +160,7 @@ async def _client(port: int, stop: threading.Event) -> int:
                     subscribed.update(fresh)
                     await socket.send(json.dumps({"op": "subscribe", "subscriptions": [
                         {"id": i, "channelId": i} for i in fresh]}))
-            else:
-                count += 1
-    CLIENT_CPU_S.append(time.thread_time() - started)
-    return count
+    return time.thread_time() - started
 
 
 def _start_view() -> tuple[subprocess.Popen[str], int]:
@@ -196,11 +190,13 @@ def run_once(scenario: Path, out: Path, *, with_view: bool) -> RunResult:
     """One real-time run of ``scenario``, with or without the view and a client."""
     view = sampler = client = None
     stop = threading.Event()
+    client_cpu: list[float] = []  # the client thread's result
     if with_view:
         view, port = _start_view()
         sampler = CpuSampler(view.pid)
         sampler.start()
-        client = threading.Thread(target=lambda: asyncio.run(_client(port, stop)))
+        client = threading.Thread(
+            target=lambda: client_cpu.append(asyncio.run(_client(port, stop))))
         client.start()
     job = subprocess.Popen([str(CNC), "run", str(scenario), "--out", str(out)],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -230,7 +226,8 @@ def run_once(scenario: Path, out: Path, *, with_view: bool) -> RunResult:
                   if "plant: trip:" in line or "plant: fault:" in line), "")
     return RunResult(int(misses[0]), (mean, jitter, p99, longest),
                      None if sampler is None else sampler.share(), fault,
-                     None if sampler is None else sampler.thread_shares())
+                     None if sampler is None else sampler.thread_shares(),
+                     client_cpu[0] if client_cpu else None)
 
 
 def main() -> int:
@@ -260,8 +257,8 @@ def main() -> int:
                 cpu = "" if result.view_cpu_share is None else \
                     f", view CPU {100 * result.view_cpu_share:.1f} % of a core"
                 cpu += f"; ENDED EARLY: {result.fault}" if result.fault else ""
-                if with_view and CLIENT_CPU_S:
-                    cpu += f"; the client (this process) took {CLIENT_CPU_S[-1]:.2f} CPU s"
+                if result.client_cpu_s is not None:
+                    cpu += f"; the client (this process) took {result.client_cpu_s:.2f} CPU s"
                 if result.view_threads:
                     cpu += " (threads: " + ", ".join(
                         f"{name} {100 * share:.1f}" for name, share in
