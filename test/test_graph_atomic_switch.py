@@ -71,9 +71,10 @@ def _start(tmp_path: Path, node: Node,
     for axis in AXES:
         node.create_subscription(JointState, f"/cnc/{axis}/command", keep(axis), 10000)
     # Real time does not wait for discovery: four circles (15 s) leave time for it. Lockstep
-    # runs faster than the wall clock: three circles leave time for two switches on a loaded
-    # machine (the second must reach the axes before the program ends).
-    circles = 4 if mode == "realtime" else 3
+    # runs faster than the wall clock: six circles leave time for two switches on a loaded
+    # machine (the second must reach the axes before the program ends; with three, one run in
+    # five beside the other tests' workers switched too late to check 2,000 samples after it).
+    circles = 4 if mode == "realtime" else 6
     scenario = {"name": f"atomic_switch_{mode}", "program": _program(circles), "machine": LINEAR,
                 "mode": mode, "execution": "isolated"}
     return commands, start_job(scenario, tmp_path / "run")
