@@ -24,11 +24,15 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cnc_axis_control.registry import law_names
 from cnc_tools.benchmark.rtcheck import circles_program, parse_plant_timing
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
 
 ROOT = Path(__file__).resolve().parents[1]
 CNC = ROOT / "scripts" / "cnc"
@@ -50,11 +54,14 @@ class Run:
 
 
 def run_once(law: str, mode: str, execution: str, out: Path, *, fifo: int,
-             circles: int) -> Run:
-    """Run the circles under ``law`` in ``mode`` / ``execution``; return the run's figures."""
+             circles: int, extra: Mapping[str, object] | None = None) -> Run:
+    """Run the circles under ``law`` in ``mode`` / ``execution``; return the run's figures.
+
+    ``extra``: further scenario keys (a HAL machine, plant parameters).
+    """
     scenario: dict[str, object] = {"name": f"{law}_{mode}_{execution}", "controller": law,
                                    "mode": mode, "execution": execution,
-                                   "program": circles_program(circles)}
+                                   "program": circles_program(circles), **(extra or {})}
     if mode == "realtime" and fifo:
         scenario["realtime"] = {"fifo_priority": fifo}
     out.mkdir(parents=True)

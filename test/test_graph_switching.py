@@ -28,6 +28,7 @@ from cnc_axis_control.laws.feedforward import closed_loop_magnitude
 from cnc_axis_control.laws.parameters import LawSettings
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law, law_names
+from cnc_axis_control.settings import AxisSettings
 from cnc_axis_control.typed_settings import replace_values
 from cnc_common.table_a2 import TABLE_A2
 from cnc_interpolator.program_format import program_to_dict
@@ -43,6 +44,7 @@ PROGRAM = circle_program(10.0, 1000.0)
 LINEAR = {"quantization": 0.0, "saturation": 1000.0}
 MODELS = {a: AxisModel.from_lists(v["b"], v["a"], 3, 1e-3) for a, v in TABLE_A2.items()}
 KP = matched_gains(MODELS)
+PREVIEW = AxisSettings().preview  # samples of reference the axis node looks ahead
 ORDER = [n for n in law_names() if n != "p"] + ["p"]
 # The handover bounds each change by the axis's steady command change T R w^2 / Kv; P's own
 # steady change is smaller by its radial attenuation |Gcl(j w)| (1/|Gcl| - 1 = 3.8e-5 on X at
@@ -117,11 +119,16 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
     assert [law for law, _ in switches] == ORDER
     u = np.array([commands[k] for k in range(n)])
     steady = steady_state_mask(sample_program(PROGRAM, dt=1e-3), settle_time=0.2)
-    ends = [k for _, k in switches[1:]] + [int(np.nonzero(steady)[0].max()) + 1]
+    # The handover's rate bound looks PREVIEW samples ahead (HandoverPlan.bound, eq. 6): once
+    # the preview reaches the circle's end ramp, a handover still running may change as fast as
+    # that ramp will ask, more than the steady change. The check ends there.
+    last = int(np.nonzero(steady)[0].max()) + 1 - PREVIEW
+    assert switches[-1][1] < last - 100, f"switched too late ({switches[-1][1]}) to check"
+    ends = [k for _, k in switches[1:]] + [last]
     for (law, k), end in zip(switches, ends, strict=True):
         # The first command of the new law continues the last one, and no sample of the
-        # handover, from the switch to the next one, changes by more than the new law's own
-        # steady change.
+        # handover, from the switch to the next one (or to the end of the steady part that the
+        # preview sees), changes by more than the new law's own steady change.
         assert u[k] == u[k - 1], (law, k)
         steps = np.abs(np.diff(u[k - 1 : end]))
         worst = int(steps.argmax())

@@ -41,7 +41,7 @@ from cnc_common.interface import (
     display_every,
     display_topic,
 )
-from cnc_common.ros_codecs import decode_reference
+from cnc_common.ros_codecs import decode_reference_cdr
 from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     DISPLAY_QOS,
@@ -89,7 +89,7 @@ class AxisNode(GraphNode):
         self._pub_display = self.create_publisher(
             JointState, display_topic(self.axis), DISPLAY_QOS) if rate > 0.0 else None
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference,
-                                 REFERENCE_QOS)
+                                 REFERENCE_QOS, raw=True)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
                                  NEWEST_QOS, raw=True)
         self.grid = SampleGrid(self.ts)
@@ -151,9 +151,9 @@ class AxisNode(GraphNode):
         except (ValueError, KeyError, TypeError) as error:
             self.get_logger().error(f"axis {self.axis}: ignoring malformed program: {error!r}")
 
-    def _on_reference(self, msg: JointTrajectory) -> None:
+    def _on_reference(self, data: bytes) -> None:
         try:
-            chunk = decode_reference(msg, self.ts)
+            chunk = decode_reference_cdr(data, self.ts)
             column = chunk.names.index(self.axis)
             columns = np.vstack([chunk.position[:, column], chunk.velocity[:, column],
                                  chunk.acceleration[:, column]])

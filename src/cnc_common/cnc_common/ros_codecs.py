@@ -13,11 +13,14 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cnc_common.errors import ConfigError
 from cnc_common.interface import sample_of, sample_period_ns, stamp_of
+from cnc_common.trajectory_cdr import decode_trajectory, encode_trajectory
 
 __all__ = [
     "ReferenceChunk",
     "decode_reference",
+    "decode_reference_cdr",
     "encode_reference",
+    "encode_reference_cdr",
     "sample_of_msg",
     "time_msg",
 ]
@@ -102,3 +105,35 @@ def decode_reference(msg: JointTrajectory, ts: float) -> ReferenceChunk:
         if len(point.accelerations) == len(names):
             acc[i] = point.accelerations
     return ReferenceChunk(start, names, pos, vel, acc)
+
+
+def encode_reference_cdr(chunk: ReferenceChunk, ts: float) -> bytes:
+    """Return the serialized JointTrajectory of a chunk, as :func:`encode_reference` builds it.
+
+    The same message in bytes (what ``serialize_message(encode_reference(...))`` gives), written
+    directly: a tenth of a millisecond per 200 samples instead of about ten
+    (:mod:`cnc_common.trajectory_cdr`).
+    """
+    sec, nanosec = stamp_of(chunk.start, ts)
+    offsets = np.arange(chunk.position.shape[0], dtype=np.int64) * sample_period_ns(ts)
+    rows = np.stack([chunk.position, chunk.velocity, chunk.acceleration])
+    return encode_trajectory(sec, nanosec, chunk.names, rows, offsets)
+
+
+def decode_reference_cdr(data: bytes, ts: float) -> ReferenceChunk:
+    """Return the chunk of a serialized JointTrajectory; checks as :func:`decode_reference`.
+
+    Raises:
+        ConfigError: the bytes are not a JointTrajectory, or its points are not consecutive
+            samples, or their sizes do not match the names.
+    """
+    try:
+        message = decode_trajectory(data)
+    except ValueError as error:
+        raise ConfigError(f"reference chunk: {error}") from error
+    period = sample_period_ns(ts)
+    for i, offset in enumerate(message.offsets_ns):
+        if offset != i * period:
+            raise ConfigError(f"reference point {i} is at {offset} ns, expected {i * period} ns")
+    return ReferenceChunk(sample_of(message.sec, message.nanosec, ts), message.names,
+                          message.positions, message.velocities, message.accelerations)

@@ -67,7 +67,7 @@ from cnc_common.interface import (
     SampleGrid,
     command_topic,
 )
-from cnc_common.ros_codecs import ReferenceChunk, encode_reference
+from cnc_common.ros_codecs import ReferenceChunk, encode_reference_cdr
 from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
@@ -207,7 +207,7 @@ class IdentificationNode(GraphNode):
                     self._announce(action.n_samples)
                 case SendReference():
                     zeros = np.zeros_like(action.positions)
-                    self._pub_ref.publish(encode_reference(
+                    self._pub_ref.publish(encode_reference_cdr(
                         ReferenceChunk(action.first, tuple(self.axes), action.positions, zeros,
                                        zeros), self.ts))
                 case PublishModel():

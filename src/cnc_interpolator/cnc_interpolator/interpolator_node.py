@@ -29,7 +29,7 @@ from cnc_common.interface import (
     ParamSpec,
     SampleGrid,
 )
-from cnc_common.ros_codecs import ReferenceChunk, encode_reference
+from cnc_common.ros_codecs import ReferenceChunk, encode_reference_cdr
 from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
@@ -166,7 +166,7 @@ class InterpolatorNode(GraphNode):
         limit = self.n_samples + self.lookahead
         while self.published < min(horizon, limit):
             stop = min(self.published + self.chunk, limit)
-            self._pub_ref.publish(encode_reference(self._chunk(self.published, stop), self.ts))
+            self._pub_ref.publish(encode_reference_cdr(self._chunk(self.published, stop), self.ts))
             self.published = stop
 
     def _on_joint_states(self, data: bytes) -> None:

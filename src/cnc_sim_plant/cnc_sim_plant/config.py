@@ -9,7 +9,8 @@ Parameters (all declared once here; per-axis entries repeat for every name in ``
 ``peer_timeout``, ``startup_timeout``, ``resend_period``, ``program_wait``, ``exit_at_end``,
 ``publish_clock``,
 ``command_timeout``, ``max_consecutive_misses``; with ``backend: hal`` also ``hal.component``,
-``hal.nets_file``, ``hal.enable_timeout``, ``hal.velocity_feedback`` (:func:`backend_specs`).
+``hal.nets_file``, ``hal.enable_timeout``, ``hal.velocity_feedback``, ``hal.servo_clock``
+(:func:`backend_specs`).
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ def _hal(settings: PlantSettings) -> MachineBackend:
         return HalMachine(component, settings.axes, settings.ts,
                           saturation=settings.chain.saturation,
                           velocity_feedback=hal.velocity_feedback,
-                          enable_timeout=hal.enable_timeout, on_close=component.exit)
+                          enable_timeout=hal.enable_timeout, servo_clock=hal.servo_clock,
+                          on_close=component.exit)
     except Exception:
         component.exit()
         raise
@@ -85,6 +87,7 @@ def hal_settings(values: Mapping[str, Any]) -> HalSettings:
         nets_file=str(values["hal.nets_file"]),
         enable_timeout=float(values["hal.enable_timeout"]),
         velocity_feedback=bool(values["hal.velocity_feedback"]),
+        servo_clock=bool(values["hal.servo_clock"]),
     )
 
 
@@ -103,6 +106,10 @@ def backend_specs(backend: str) -> list[ParamSpec]:
                   "(<axis>.enabled) after enable.", "s", 0.001, 60.0, read_only=True),
         ParamSpec("hal.velocity_feedback", False, "HAL: take velocities from "
                   "<axis>.velocity-fb instead of differencing the positions.", read_only=True),
+        ParamSpec("hal.servo_clock", True, "HAL: the servo thread is the sample clock: a sample "
+                  "is taken only when servo-count (wired to the thread's threadtest count) has "
+                  "advanced, the timer locked half a period behind the thread (false: the "
+                  "wall clock alone).", read_only=True),
     ]
 
 

@@ -20,7 +20,12 @@ Per component (``<comp>.*``):
   if this process dies; that is the only protection against SIGKILL, since pins keep their last
   value;
 * ``watchdog-enable`` (bit OUT): raised once the heartbeat runs. Wire it to
-  ``watchdog.enable-in``: a rising edge re-arms a tripped watchdog.
+  ``watchdog.enable-in``: a rising edge re-arms a tripped watchdog;
+* ``servo-count`` (u32 IN): the servo thread's count of its periods (HAL's ``threadtest``
+  component's ``count``, its ``increment`` function added to the servo thread). With
+  ``hal.servo_clock`` (the default) the plant takes a sample only when the count has advanced,
+  its timer locked half a period behind the thread's edge: the thread is the sample clock, as
+  in LinuxCNC, and the plant's wall-clock timer cannot drift against it.
 
 Safety: :meth:`HalMachine.safe_stop` writes 0 V to every command and drops every enable and the
 watchdog enable. The node calls it on any fault, on a command watchdog or deadline-miss limit,
@@ -84,6 +89,7 @@ class HalSettings:
     nets_file: str = ""
     enable_timeout: float = 1.0
     velocity_feedback: bool = False
+    servo_clock: bool = True
 
 
 def hal_unavailable_reason() -> str | None:
@@ -123,6 +129,7 @@ def open_component(name: str, axes: tuple[str, ...]) -> Any:
         component.newpin(f"{axis}.fault", hal.HAL_BIT, hal.HAL_IN)
     component.newpin("heartbeat", hal.HAL_BIT, hal.HAL_OUT)
     component.newpin("watchdog-enable", hal.HAL_BIT, hal.HAL_OUT)
+    component.newpin("servo-count", hal.HAL_U32, hal.HAL_IN)
     component.ready()
     return component
 
@@ -181,11 +188,13 @@ class HalMachine:
         saturation: float,
         velocity_feedback: bool = False,
         enable_timeout: float = 1.0,
+        servo_clock: bool = False,
         on_close: Callable[[], None] | None = None,
     ) -> None:
         """Drive ``axes`` through ``port`` at sample time ``ts`` (s), |u| <= ``saturation`` V.
 
-        ``enable_timeout`` (s) bounds the enable handshake; ``on_close`` removes the component.
+        ``enable_timeout`` (s) bounds the enable handshake; ``servo_clock``: samples follow the
+        ``servo-count`` pin (module docstring); ``on_close`` removes the component.
         """
         self.port = port
         self.axis_names = axes
@@ -194,6 +203,7 @@ class HalMachine:
         self.saturation = saturation
         self.velocity_feedback = velocity_feedback
         self.enable_timeout = enable_timeout
+        self.servo_clock = servo_clock
         self._on_close = on_close
         self._heartbeat = False
         self._measured_k = -1
@@ -274,6 +284,26 @@ class HalMachine:
         self.closed = True
         if self._on_close is not None:
             self._on_close()
+
+    # ------------------------------------------------------------------ the servo clock
+    def servo_count(self) -> int | None:
+        """Return the servo thread's period count (None without ``servo_clock``)."""
+        return int(self.port["servo-count"]) if self.servo_clock else None
+
+    def servo_edge(self, *, timeout: float,
+                   clock: Callable[[], float] = time.monotonic) -> float | None:
+        """Poll ``servo-count`` until it advances; return the monotonic time it did (s).
+
+        Busy-waits (a servo period is a millisecond, once at start-up). Returns None when the
+        count does not advance within ``timeout`` s (the thread is not running, or the pin is not
+        wired): the supervisor then faults on the standing count.
+        """
+        start = self.servo_count()
+        deadline = clock() + timeout
+        while clock() < deadline:
+            if self.servo_count() != start:
+                return clock()
+        return None
 
     # ------------------------------------------------------------------ sampling
     def measure(self) -> tuple[list[float], list[float]]:

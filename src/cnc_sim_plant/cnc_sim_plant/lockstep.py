@@ -96,6 +96,9 @@ class TimingSummary:
         period_p99_us: 99th percentile of the period.
         period_max_us: Longest period.
         deadline_misses: Samples whose command arrived late (the previous command was applied).
+        servo_waits: Servo-clocked HAL: ticks that found no new servo period (no sample taken).
+        servo_held: Servo-clocked HAL: servo periods beyond one per sample (the thread applied
+            the held command again: the plant was late).
     """
 
     ticks: int
@@ -104,6 +107,8 @@ class TimingSummary:
     period_p99_us: float
     period_max_us: float
     deadline_misses: int
+    servo_waits: int = 0
+    servo_held: int = 0
 
 
 class TickStats:
@@ -114,6 +119,8 @@ class TickStats:
         self._periods_ns: list[int] = []
         self._last_ns: int | None = None
         self.misses = 0
+        self.servo_waits = 0
+        self.servo_held = 0
 
     def tick(self, now_ns: int) -> None:
         """Record a tick at wall-clock time ``now_ns``."""
@@ -125,7 +132,8 @@ class TickStats:
         """Return the statistics so far (NaN when fewer than two ticks)."""
         if not self._periods_ns:
             nan = math.nan
-            return TimingSummary(0, nan, nan, nan, nan, self.misses)
+            return TimingSummary(0, nan, nan, nan, nan, self.misses, self.servo_waits,
+                                 self.servo_held)
         p = np.asarray(self._periods_ns, dtype=float) / 1e3
         return TimingSummary(
             ticks=len(p),
@@ -134,4 +142,6 @@ class TickStats:
             period_p99_us=float(np.percentile(p, 99)),
             period_max_us=float(p.max()),
             deadline_misses=self.misses,
+            servo_waits=self.servo_waits,
+            servo_held=self.servo_held,
         )

@@ -44,7 +44,7 @@ from cnc_common.interface import (
     command_topic,
     merge_specs,
 )
-from cnc_common.ros_codecs import decode_reference, time_msg
+from cnc_common.ros_codecs import decode_reference_cdr, time_msg
 from cnc_common.ros_interface import (
     ACK_TIMEOUT,
     LATCHED_QOS,
@@ -60,6 +60,7 @@ from cnc_sim_plant.config import (
     backend_specs,
     plant_specs,
 )
+from cnc_sim_plant.hal_backend import HalMachine
 from cnc_sim_plant.machine import Machine
 from cnc_sim_plant.supervisor import (
     Command,
@@ -83,6 +84,8 @@ if TYPE_CHECKING:
 __all__ = ["PlantNode", "main"]
 
 DIAGNOSTICS_EVERY = 1000  # samples between /diagnostics messages
+SERVO_LOCK_PERIODS = 20  # periods to wait for the servo count to advance once, at start
+SERVO_PHASE = 0.5  # of a period: the plant's tick behind the servo thread's edge
 CLOCK_CHECK_EVERY = 100  # samples between checks whether anybody listens to /clock
 DIAGNOSTIC_ACK_TIMEOUT = Duration(seconds=0.5)  # the machine is already safe while we wait
 
@@ -126,7 +129,7 @@ class PlantNode(GraphNode):
         self._program_sub = self.create_subscription(String, PROGRAM_TOPIC, self._on_program,
                                                      LATCHED_QOS)
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference,
-                                 REFERENCE_QOS)
+                                 REFERENCE_QOS, raw=True)
         self._watchdog = self.create_timer(0.02, self._on_watchdog)
         self._rt_timer: Timer | None = None
         self.get_logger().info(
@@ -168,9 +171,9 @@ class PlantNode(GraphNode):
             return
         self._apply(self.supervisor.update(time.monotonic(), event))
 
-    def _on_reference(self, msg: JointTrajectory) -> None:
+    def _on_reference(self, data: bytes) -> None:
         try:
-            chunk = decode_reference(msg, self.settings.ts)
+            chunk = decode_reference_cdr(data, self.settings.ts)
         except (ConfigError, ValueError) as error:
             self.get_logger().error(f"plant: ignoring reference chunk: {error}")
             return
@@ -187,7 +190,8 @@ class PlantNode(GraphNode):
         self._apply(self.supervisor.update(time.monotonic(), event))
 
     def _on_tick(self) -> None:
-        self._apply(self.supervisor.update(time.monotonic(), Tick()))
+        servo = self.machine.servo_count() if isinstance(self.machine, HalMachine) else None
+        self._apply(self.supervisor.update(time.monotonic(), Tick(servo)))
 
     def _on_watchdog(self) -> None:
         event = Watchdog()
@@ -212,6 +216,7 @@ class PlantNode(GraphNode):
         if out.result is Result.PUBLISH:
             self._publish_sample()
         elif out.result is Result.START_CLOCK:
+            self._lock_to_servo_thread()
             self._rt_timer = self.create_timer(self.settings.ts, self._on_tick)
         elif out.result is Result.IGNORED:
             self.get_logger().error(out.message)
@@ -223,6 +228,25 @@ class PlantNode(GraphNode):
             # The fault's diagnostic must reach its listeners before this node exits.
             self._pub_diag.wait_for_all_acked(DIAGNOSTIC_ACK_TIMEOUT)
             super().finish(out.message)
+
+    def _lock_to_servo_thread(self) -> None:
+        """Servo-clocked HAL: wait until half a period after the thread's edge (timer phase).
+
+        rcl's timer keeps its phase (a late tick skips, it does not shift), and so does the
+        servo thread: locked once, every tick falls between two of the thread's periods.
+        """
+        if not (isinstance(self.machine, HalMachine) and self.machine.servo_clock):
+            return
+        ts = self.settings.ts
+        edge = self.machine.servo_edge(timeout=SERVO_LOCK_PERIODS * ts)
+        if edge is None:
+            self.get_logger().error("plant: the HAL servo count (pin servo-count) did not advance "
+                                    f"within {SERVO_LOCK_PERIODS} periods: is the thread's "
+                                    "threadtest count wired to it (hal.nets_file)?")
+            return
+        time.sleep((edge + SERVO_PHASE * ts - time.monotonic()) % ts)
+        self.get_logger().info(f"plant: sample clock locked to the HAL servo thread "
+                               f"({SERVO_PHASE:.1f} period behind its edge)")
 
     def _publish_sample(self) -> None:
         k = self.machine.k

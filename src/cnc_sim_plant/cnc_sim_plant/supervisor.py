@@ -14,6 +14,13 @@ answer, is a fault), RUNNING (real time only: the wall-clock timer ticks, applie
 command of each axis and counts deadline misses; an axis silent for ``command_timeout`` or not
 keeping up for ``max_consecutive_misses`` ticks is a fault), DONE.
 
+On a servo-clocked HAL machine each tick carries the servo thread's count of periods
+(:class:`Tick`), and a sample is taken only when the thread has run since the last one, as
+LinuxCNC's motion controller runs in the servo thread: a tick that finds no new period waits
+(``servo_waits``; no sample, the reference does not move on while the machine stands), a count
+that advanced by m > 1 means the thread applied the held command for m - 1 extra periods
+(``servo_held``), and a count that stands still for ``command_timeout`` is a fault.
+
 Safety (:mod:`cnc_sim_plant.safety`): each command is checked before it is applied and each new
 sample y(k) against the soft limits and, where the reference r(k) is known, the following-error
 limit; a trip stops the machine safely (0 V, drives disabled) at once, in the same update.
@@ -114,7 +121,14 @@ class Command:
 
 @dataclass(frozen=True)
 class Tick:
-    """A tick of the real-time timer."""
+    """A tick of the real-time timer.
+
+    Attributes:
+        servo: On a servo-clocked HAL machine, the servo thread's count of periods read at this
+            tick (``<comp>.servo-count``, modulo 2**32); None on the wall clock alone.
+    """
+
+    servo: int | None = None
 
 
 @dataclass(frozen=True)
@@ -171,6 +185,7 @@ class Output:
 
 
 _IDLE = Output(Result.IDLE)
+SERVO_COUNT_MODULUS = 2**32  # the servo count is a HAL u32
 
 
 @dataclass(frozen=True)
@@ -208,6 +223,7 @@ class _Clocks:
     connected: float | None = None  # when every peer was first there
     last_publish: float = 0.0
     last_command: dict[str, float] = field(default_factory=dict)
+    last_servo: float = 0.0  # when the servo count last advanced
 
 
 # ----------------------------------------------------------------------------- the machine
@@ -242,6 +258,7 @@ class PlantSupervisor:
         self._stale_in_a_row = dict.fromkeys(self.axes, 0)
         self._clock_started = False
         self._unchecked: int | None = 0  # sample whose reference had not arrived when measured
+        self._servo: int | None = None  # the servo count at the last sample
         self._refused: Trip | None = None  # a reference beyond travel, seen before start-up
 
     @classmethod
@@ -263,7 +280,7 @@ class PlantSupervisor:
         if isinstance(event, Command):
             return self._on_command(now, event)
         if isinstance(event, Tick):
-            return self._on_tick(now)
+            return self._on_tick(now, event)
         if isinstance(event, Watchdog):
             return self._on_watchdog(now, event)
         if isinstance(event, Program):
@@ -388,6 +405,7 @@ class PlantSupervisor:
         self._clock_started = True
         self.phase = Phase.RUNNING
         self._clocks.last_command = dict.fromkeys(self.axes, now)
+        self._clocks.last_servo = now
         return Output(Result.START_CLOCK,
                       notes=("plant: every axis answered sample 0, running in real time",))
 
@@ -418,7 +436,13 @@ class PlantSupervisor:
             return Output(done.result, done.message, notes)
         return self._published(now, notes)
 
-    def _on_tick(self, now: float) -> Output:
+    def _on_tick(self, now: float, event: Tick) -> Output:
+        if event.servo is not None:
+            periods = self._servo_periods(event.servo)
+            if periods == 0:
+                return self._servo_wait(now)
+            self.stats.servo_held += periods - 1
+            self._clocks.last_servo = now
         self.stats.tick(round(now * 1e9))
         tick = self.gate.take_latest()
         if tick.late:
@@ -427,6 +451,22 @@ class PlantSupervisor:
         if fault is not None:
             return self._fault(fault)
         return self._step(now, tick.commands)
+
+    def _servo_periods(self, count: int) -> int:
+        """Return the servo periods since the last sample (1 at the first one), modulo 2**32."""
+        last, self._servo = self._servo, count
+        return 1 if last is None else (count - last) % SERVO_COUNT_MODULUS
+
+    def _servo_wait(self, now: float) -> Output:
+        """The servo thread has not run since the last sample: no sample; a long stall faults."""
+        self.stats.servo_waits += 1
+        limit = self.timeouts.command_timeout
+        stalled = now - self._clocks.last_servo
+        if stalled > limit:
+            return self._fault(f"HAL servo thread stalled: its count (pin servo-count) has not "
+                               f"advanced for {stalled:.3f} s (command_timeout {limit} s) at "
+                               f"sample {self.k}; commands forced to 0 V")
+        return _IDLE
 
     def _realtime_fault(self, stale: list[str], now: float) -> str | None:
         """The command watchdog and the deadline-miss limit of real-time mode."""
@@ -496,5 +536,7 @@ class PlantSupervisor:
             f"; period mean {s.period_mean_us:.1f} us, jitter {s.jitter_us:.1f} us, "
             f"p99 {s.period_p99_us:.1f} us, max {s.period_max_us:.1f} us, "
             f"deadline misses {s.deadline_misses}"
+            + (f", servo waits {s.servo_waits}, servo periods held {s.servo_held}"
+               if self._servo is not None else "")
         )
 

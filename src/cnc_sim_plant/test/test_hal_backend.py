@@ -209,3 +209,49 @@ def test_without_the_hal_module_the_reason_names_the_install_command(monkeypatch
     reason = hal_unavailable_reason()
     assert reason is not None
     assert "scripts/install_hal.sh" in reason
+
+
+class CountingPins(FakePins):
+    """A servo thread that completes a period every ``reads_per_period`` reads of its count."""
+
+    def __init__(self, reads_per_period: int) -> None:
+        super().__init__()
+        self.values["servo-count"] = 2**32 - 1
+        self.reads = 0
+        self.reads_per_period = reads_per_period
+
+    def __getitem__(self, name: str) -> Any:
+        if name == "servo-count" and self.reads_per_period:
+            self.reads += 1
+            if self.reads % self.reads_per_period == 0:
+                self.values[name] = (self.values[name] + 1) % 2**32
+        return super().__getitem__(name)
+
+
+def test_the_servo_edge_is_the_first_read_that_sees_the_count_advance() -> None:
+    pins = CountingPins(reads_per_period=4)
+    clock = FakeClock()
+
+    def tick() -> float:
+        clock.now += 1e-5  # each clock read is 10 us of polling
+        return clock.now
+
+    machine = HalMachine(pins, AXES, TS, saturation=10.0, servo_clock=True)
+    edge = machine.servo_edge(timeout=0.01, clock=tick)
+    assert pins.values["servo-count"] == 0  # wrapped from 2**32 - 1
+    assert edge == pytest.approx(clock.now, abs=1e-12)
+    assert machine.servo_count() == 0
+
+
+def test_a_servo_count_that_stands_still_gives_no_edge_and_the_wall_clock_none() -> None:
+    clock = FakeClock()
+
+    def tick() -> float:
+        clock.now += 1e-4
+        return clock.now
+
+    standing = HalMachine(CountingPins(reads_per_period=0), AXES, TS, saturation=10.0,
+                          servo_clock=True)
+    assert standing.servo_edge(timeout=0.005, clock=tick) is None
+    assert 0.005 <= clock.now <= 0.005 + 2e-4
+    assert HalMachine(FakePins(), AXES, TS, saturation=10.0).servo_count() is None

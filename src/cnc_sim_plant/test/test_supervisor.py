@@ -492,3 +492,43 @@ def test_an_unstable_loop_trips_within_one_sample_of_crossing_the_limit() -> Non
     assert out.trip.quantity == "following error"
     assert np.max(np.abs(errors)) <= limit  # every sample published was within the limit
     assert abs(out.trip.value) > limit
+
+
+# ----------------------------------------------------------------------------- servo clock
+def test_servo_clocked_ticks_sample_only_when_the_servo_thread_has_run() -> None:
+    supervisor, backend = _running(command_timeout=30.0)
+    now, count = 0.05, 2**32 - 3  # the count wraps (u32) during the run
+    samples = []
+    # The thread's periods seen by successive ticks: 1 each, then a stall of 4 ticks (the
+    # thread did not run: no sample, the reference stays), then the thread's catch-up of 5
+    # periods at once (it applied the held command 4 more times).
+    for periods in [1, 1, 1, 0, 0, 0, 0, 5, 1, 1]:
+        now += TS
+        count = (count + periods) % 2**32
+        out = supervisor.update(now, Tick(servo=count))
+        assert out.result is (Result.PUBLISH if periods else Result.IDLE)
+        samples.append(backend.k)
+        supervisor.update(now + 1e-4, Command("x", backend.k, 0.0))
+        supervisor.update(now + 1e-4, Command("y", backend.k, 0.0))
+    assert samples == [1, 2, 3, 3, 3, 3, 3, 4, 5, 6]
+    summary = supervisor.stats.summary()
+    assert (summary.servo_waits, summary.servo_held) == (4, 4)
+    assert "servo waits 4, servo periods held 4" in supervisor.timing_text()
+
+
+def test_a_servo_thread_that_stops_is_a_fault_after_command_timeout() -> None:
+    supervisor, backend = _running(command_timeout=0.1)
+    now = 0.05
+    assert supervisor.update(now + TS, Tick(servo=7)).result is Result.PUBLISH
+    supervisor.update(now + TS + 1e-4, Command("x", 1, 0.0))
+    supervisor.update(now + TS + 1e-4, Command("y", 1, 0.0))
+    for k in range(2, 200):
+        out = supervisor.update(now + k * TS, Tick(servo=7))  # the count stands still
+        if out.result is not Result.IDLE:
+            break
+    assert out.result is Result.FAULT
+    assert "HAL servo thread stalled: its count (pin servo-count) has not advanced for 0.10" in \
+        out.message
+    assert "(command_timeout 0.1 s)" in out.message
+    assert 0.1 < (now + k * TS) - (now + TS) <= 0.1 + 2 * TS
+    assert backend.safe_stops == 1

@@ -48,6 +48,7 @@ from cnc_common.ros_interface import (
     GraphNode,
     run_nodes,
 )
+from cnc_common.trajectory_cdr import decode_trajectory
 from cnc_interpolator.errors import PathError
 from cnc_interpolator.program_io import parse_run
 from cnc_view.frames import (
@@ -58,7 +59,6 @@ from cnc_view.frames import (
     diagnostics_payload,
     frame_payloads,
 )
-from cnc_view.trajectory_cdr import decode_trajectory_positions
 
 if TYPE_CHECKING:
     from rclpy.task import Future
@@ -189,7 +189,7 @@ class ViewNode(GraphNode):
         if self.grid is None or self.assembler is None:
             return
         try:
-            chunk = decode_trajectory_positions(data)
+            chunk = decode_trajectory(data)
             start = self.grid.sample(chunk.sec, chunk.nanosec)
             columns = [chunk.names.index(a) for a in self.axes]
             period = self.grid.period_ns

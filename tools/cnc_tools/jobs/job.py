@@ -65,7 +65,7 @@ def _report_recording(recording: Recording, run_dir: Path, settle_time: float) -
     return 0
 
 
-def _machine_side(scenario: Scenario, run_dir: Path) -> AbstractContextManager[None]:
+def _machine_side(scenario: Scenario, run_dir: Path) -> AbstractContextManager[str | None]:
     """The HAL machine around the graph (hal_session), or nothing for the simulation."""
     if not scenario.hal_machine:
         return nullcontext()
@@ -134,7 +134,9 @@ def run_scenario(scenario: Scenario, *, out: Path | None = None, execution: str 
     if nodes is not None and "contour_monitor" not in nodes:
         quiet = True  # the monitor runs elsewhere: its host prints the summary
     recording = None
-    with _machine_side(scenario, run_dir):
+    with _machine_side(scenario, run_dir) as hal_note:
+        if hal_note:
+            print(f"job: {hal_note}")
         if scenario.record:
             code, recording = _launch_recorded(graph, execution or scenario.execution, run_dir)
         else:
