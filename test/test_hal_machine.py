@@ -85,6 +85,8 @@ def _assert_safe() -> None:
 
 # ----------------------------------------------------------------------------- the HAL machine
 
+# The probe drives the machine without a plant: a charge pump is the heartbeat, and the
+# following-error limits are opened wide (no plant writes a reference to compare with).
 PROBE = """
 loadrt streamer depth=1000 cfg=ff
 loadrt sampler depth=1000 cfg=ffffff
@@ -103,6 +105,8 @@ addf streamer.0 servo-thread 1
 addf sampler.0 servo-thread -1
 sets x-enable 1
 sets y-enable 1
+sets x-ferr-limit 1e9
+sets y-ferr-limit 1e9
 """
 
 
@@ -255,6 +259,37 @@ def test_a_silent_axis_node_stops_the_plant_and_leaves_the_machine_safe(
     assert process.returncode != 0
     assert expected in output, output
     assert "commands forced to 0 V" in output
+    _assert_safe()
+
+
+def test_a_stopped_plant_is_caught_by_the_following_error_trip_in_the_servo_thread(
+        hal_machine: Path) -> None:
+    # SIGSTOP freezes the plant: its pins keep the last reference and command, so the axes run
+    # on at the last command while the reference stands. The heartbeat watchdog is set to 30 s
+    # here, so only the servo thread's own following-error trip can drop the drives; it must,
+    # long before (|r - y| passes 1 mm after about 60 ms at 1000 mm/min).
+    subprocess.run(["halcmd", "setp", "watchdog.timeout-0", "30.0"], check=True, timeout=30)
+    process = _running_job(hal_machine, "hal_stopped")
+    assert _gets("x-drive-on") == "TRUE"
+    assert _gets("safety-fault") == "FALSE"
+    plant = node_pid(hal_machine / "hal_stopped", "plant")
+    os.kill(plant, signal.SIGSTOP)
+    try:
+        deadline = time.monotonic() + 10.0
+        while _gets("safety-fault") != "TRUE" and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert _gets("safety-fault") == "TRUE"
+        assert _gets("x-drive-on") == "FALSE"
+        assert _gets("y-drive-on") == "FALSE"
+        assert _gets("watchdog-ok") == "TRUE"  # the heartbeat watchdog did not do it
+        assert float(_gets("x-ferr-abs")) > float(_gets("x-ferr-limit")) or \
+            float(_gets("y-ferr-abs")) > float(_gets("y-ferr-limit"))
+    finally:
+        os.kill(plant, signal.SIGCONT)
+    output = finish(process, 30)
+    assert process.returncode != 0
+    assert "HAL following-error trip on axis" in output or \
+        "HAL safety chain tripped" in output, output
     _assert_safe()
 
 

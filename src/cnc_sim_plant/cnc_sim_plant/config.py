@@ -70,6 +70,8 @@ def _hal(settings: PlantSettings) -> MachineBackend:
                           saturation=settings.chain.saturation,
                           velocity_feedback=hal.velocity_feedback,
                           enable_timeout=hal.enable_timeout, servo_clock=hal.servo_clock,
+                          hold_limits=tuple(float(settings.values[f"{a}.min_ferror"])
+                                            for a in settings.axes),
                           on_close=component.exit)
     except Exception:
         component.exit()

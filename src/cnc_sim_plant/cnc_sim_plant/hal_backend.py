@@ -12,7 +12,11 @@ Per axis (``<comp>.<axis>.*``):
 * ``enable`` (bit OUT): drive enable;
 * ``enabled`` (bit IN): drive ready (amp-ready); the enable handshake waits for it, and a drop
   while running is a fault;
-* ``fault`` (bit IN): drive fault; the plant stops.
+* ``fault`` (bit IN): drive fault; the plant stops;
+* ``reference`` (float OUT, mm) and ``ferror-limit`` (float OUT, mm): r(k) of the newest sample
+  and its following-error limit plus one sample's travel |v_r| Ts (while no reference is known:
+  the measured position and ``min_ferror``), for a following-error trip in the servo thread;
+* ``ferror-fault`` (bit IN): that trip's comparator, |r - y| > limit in the servo thread.
 
 Per component (``<comp>.*``):
 
@@ -21,6 +25,9 @@ Per component (``<comp>.*``):
   value;
 * ``watchdog-enable`` (bit OUT): raised once the heartbeat runs. Wire it to
   ``watchdog.enable-in``: a rising edge re-arms a tripped watchdog;
+* ``safety-fault`` (bit IN): the HAL side's latched safety chain has tripped (sim_machine.hal:
+  ``estop_latch``, set by any axis's ``ferror-fault``, cleared by the rising edge of
+  ``watchdog-enable``); it drops the drives in the thread itself, and the plant stops naming it;
 * ``servo-count`` (u32 IN): the servo thread's count of its periods (HAL's ``threadtest``
   component's ``count``, its ``increment`` function added to the servo thread). With
   ``hal.servo_clock`` (the default) the plant takes a sample only when the count has advanced,
@@ -127,6 +134,10 @@ def open_component(name: str, axes: tuple[str, ...]) -> Any:
         component.newpin(f"{axis}.enable", hal.HAL_BIT, hal.HAL_OUT)
         component.newpin(f"{axis}.enabled", hal.HAL_BIT, hal.HAL_IN)
         component.newpin(f"{axis}.fault", hal.HAL_BIT, hal.HAL_IN)
+        component.newpin(f"{axis}.reference", hal.HAL_FLOAT, hal.HAL_OUT)
+        component.newpin(f"{axis}.ferror-limit", hal.HAL_FLOAT, hal.HAL_OUT)
+        component.newpin(f"{axis}.ferror-fault", hal.HAL_BIT, hal.HAL_IN)
+    component.newpin("safety-fault", hal.HAL_BIT, hal.HAL_IN)
     component.newpin("heartbeat", hal.HAL_BIT, hal.HAL_OUT)
     component.newpin("watchdog-enable", hal.HAL_BIT, hal.HAL_OUT)
     component.newpin("servo-count", hal.HAL_U32, hal.HAL_IN)
@@ -189,12 +200,15 @@ class HalMachine:
         velocity_feedback: bool = False,
         enable_timeout: float = 1.0,
         servo_clock: bool = False,
+        hold_limits: tuple[float, ...] | None = None,
         on_close: Callable[[], None] | None = None,
     ) -> None:
         """Drive ``axes`` through ``port`` at sample time ``ts`` (s), |u| <= ``saturation`` V.
 
         ``enable_timeout`` (s) bounds the enable handshake; ``servo_clock``: samples follow the
-        ``servo-count`` pin (module docstring); ``on_close`` removes the component.
+        ``servo-count`` pin (module docstring); ``hold_limits``: each axis's following-error
+        limit (mm) for the HAL side while no reference is known (its ``min_ferror``; default
+        1 mm); ``on_close`` removes the component.
         """
         self.port = port
         self.axis_names = axes
@@ -204,6 +218,7 @@ class HalMachine:
         self.velocity_feedback = velocity_feedback
         self.enable_timeout = enable_timeout
         self.servo_clock = servo_clock
+        self.hold_limits = hold_limits or (1.0,) * len(axes)
         self._on_close = on_close
         self._heartbeat = False
         self._measured_k = -1
@@ -228,6 +243,7 @@ class HalMachine:
         """
         timeout = self.enable_timeout
         self._raise_on_fault("before enable")
+        self.expect(None)  # the HAL side's trip holds the axes where they are
         self.beat()
         self.port["watchdog-enable"] = False
         sleep(self.ts)
@@ -261,6 +277,22 @@ class HalMachine:
         """
         self._raise_on_fault(f"waiting for sample {self.k}")
         self.beat()
+
+    def expect(self, bounds: list[tuple[float, float, float]] | None) -> None:
+        """Write r(k) and its limit for the HAL side's following-error trip.
+
+        Args:
+            bounds: Per axis (r in mm, the plant's limit in mm, v_r in mm/s) of the newest
+                sample, or None while no reference is known (the measured positions and the
+                hold limits are written: the axes must stay where they are).
+        """
+        if bounds is None:
+            positions, _ = self.measure()
+            bounds = [(y, limit, 0.0) for y, limit in zip(positions, self.hold_limits,
+                                                         strict=True)]
+        for axis, (position, limit, velocity) in zip(self.axis_names, bounds, strict=True):
+            self.port[f"{axis}.reference"] = position
+            self.port[f"{axis}.ferror-limit"] = limit + abs(velocity) * self.ts
 
     def safe_stop(self) -> None:
         """0 V on every command, every enable and the watchdog enable dropped (idempotent)."""
@@ -345,6 +377,15 @@ class HalMachine:
         return applied
 
     def _raise_on_fault(self, when: str) -> None:
+        for axis in self.axis_names:
+            if self.enabled and self.port[f"{axis}.ferror-fault"]:
+                self.safe_stop()
+                raise PlantError(f"HAL following-error trip on axis {axis} {when} (pin "
+                                 f"{axis}.ferror-fault: |reference - position-fb| beyond "
+                                 f"{axis}.ferror-limit in the servo thread)")
+        if self.enabled and self.port["safety-fault"]:
+            self.safe_stop()
+            raise PlantError(f"HAL safety chain tripped {when} (pin safety-fault)")
         for axis in self.axis_names:
             if self.port[f"{axis}.fault"]:
                 self.safe_stop()

@@ -251,6 +251,8 @@ class PlantNode(GraphNode):
     def _publish_sample(self) -> None:
         k = self.machine.k
         positions, velocities = self.machine.measure()
+        if isinstance(self.machine, HalMachine):
+            self.machine.expect(self.supervisor.ferror_bounds())
         sec, nanosec = self.grid.stamp(k)
         self._pub_states.publish(
             encode_joint_state(sec, nanosec, self._joint_names, positions, velocities)

@@ -47,6 +47,7 @@ from cnc_sim_plant.safety import (
     check_command,
     check_position,
     check_reference_travel,
+    ferror_limit,
     limits_from_values,
 )
 from cnc_sim_plant.travel import program_travel_fault
@@ -286,6 +287,19 @@ class PlantSupervisor:
         if isinstance(event, Program):
             return self._on_program(event)
         return self._on_reference(event)
+
+    def ferror_bounds(self) -> list[tuple[float, float, float]] | None:
+        """Return (r, following-error limit, v_r) of every axis at the current sample, or None.
+
+        The limit is :func:`~cnc_sim_plant.safety.ferror_limit` at v_r (mm; v_r in mm/s);
+        None while the sample's reference has not arrived. A HAL machine repeats the check in
+        its servo thread from these (:meth:`HalMachine.expect`).
+        """
+        reference = self.references.at(self.k)
+        if reference is None:
+            return None
+        return [(r, ferror_limit(self.limits[axis], v), v)
+                for axis, (r, v) in zip(self.axes, reference, strict=True)]
 
     def stop(self) -> None:
         """End the run from outside (the node is going away): the machine is made safe."""

@@ -8,6 +8,7 @@ exercised by test/test_hal_machine.py, which needs LinuxCNC HAL.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import pytest
@@ -24,11 +25,13 @@ class FakePins:
     """Pins by name; drives become ready ``ready_after`` reads of .enabled after enable."""
 
     def __init__(self, ready_after: int = 3) -> None:
-        self.values: dict[str, Any] = {"heartbeat": False, "watchdog-enable": False}
+        self.values: dict[str, Any] = {"heartbeat": False, "watchdog-enable": False,
+                                       "safety-fault": False}
         for axis in AXES:
             self.values |= {f"{axis}.command": 0.0, f"{axis}.position-fb": 1.5,
                             f"{axis}.velocity-fb": 0.0, f"{axis}.enable": False,
-                            f"{axis}.enabled": False, f"{axis}.fault": False}
+                            f"{axis}.enabled": False, f"{axis}.fault": False,
+                            f"{axis}.ferror-fault": False}
         self.ready_after = ready_after
         self.polls = 0
         self.heartbeats = 0
@@ -255,3 +258,28 @@ def test_a_servo_count_that_stands_still_gives_no_edge_and_the_wall_clock_none()
     assert standing.servo_edge(timeout=0.005, clock=tick) is None
     assert 0.005 <= clock.now <= 0.005 + 2e-4
     assert HalMachine(FakePins(), AXES, TS, saturation=10.0).servo_count() is None
+
+
+def test_the_hal_side_trip_gets_the_reference_and_the_limit_plus_one_samples_travel() -> None:
+    pins = FakePins()
+    machine = _enabled(pins, hold_limits=(0.5, 0.7))
+    # At enable, before any reference: hold where the axes are, within min_ferror.
+    assert [pins.values[f"{a}.reference"] for a in AXES] == [1.5, 1.5]
+    assert [pins.values[f"{a}.ferror-limit"] for a in AXES] == [0.5, 0.7]
+    machine.expect([(2.0, 1.0, 100.0), (-3.0, 1.25, -50.0)])
+    assert [pins.values[f"{a}.reference"] for a in AXES] == [2.0, -3.0]
+    assert pins.values["x.ferror-limit"] == pytest.approx(1.0 + 100.0 * TS, abs=1e-15)
+    assert pins.values["y.ferror-limit"] == pytest.approx(1.25 + 50.0 * TS, abs=1e-15)
+
+
+@pytest.mark.parametrize(("pin", "message"), [
+    ("y.ferror-fault", "HAL following-error trip on axis y at sample 0 (pin y.ferror-fault"),
+    ("safety-fault", "HAL safety chain tripped at sample 0 (pin safety-fault)"),
+])
+def test_a_trip_on_the_hal_side_stops_the_plant_naming_it(pin: str, message: str) -> None:
+    pins = FakePins()
+    machine = _enabled(pins)
+    pins.values[pin] = True
+    with pytest.raises(PlantError, match=re.escape(message)):
+        machine.advance([1.0, 1.0])
+    _assert_safe(pins)

@@ -532,3 +532,17 @@ def test_a_servo_thread_that_stops_is_a_fault_after_command_timeout() -> None:
     assert "(command_timeout 0.1 s)" in out.message
     assert 0.1 < (now + k * TS) - (now + TS) <= 0.1 + 2 * TS
     assert backend.safe_stops == 1
+
+
+def test_the_ferror_bounds_for_the_hal_side_follow_the_reference_and_its_speed() -> None:
+    limits = AxisLimits(min_ferror=0.1, ferror=2.0, max_velocity=100.0)
+    supervisor, _ = _started(limits={"x": limits, "y": limits})
+    assert supervisor.ferror_bounds() is None  # no reference yet: the machine holds
+    position = [[0.5 * i, -0.25 * i] for i in range(10)]
+    velocity = [[50.0, -1.0]] * 10
+    supervisor.update(0.025, _reference(0, position, velocity))
+    bounds = supervisor.ferror_bounds()
+    assert bounds is not None
+    assert bounds[0] == (0.0, ferror_limit(limits, 50.0), 50.0)
+    assert bounds[0][1] == pytest.approx(1.0, abs=1e-15)  # 2.0 * 50 / 100
+    assert bounds[1] == (0.0, 0.1, -1.0)  # below min_ferror's speed: min_ferror
