@@ -194,7 +194,7 @@ class AxisNode(GraphNode):
             self._switch(settings, law, k, at_sample)
         sample = AxisSample(k, measured, window[0], window[1], window[2])
         command = self.law.update(sample)
-        self.state = Handover(k, command, sample.error, measured)
+        self.state = self.state.advanced(k, command, sample.error, measured)
         data = self._publish_command(k, command, measured)
         if self._pub_display is not None and k % self._display_every == 0:
             self._pub_display.publish(data)

@@ -76,6 +76,6 @@ def simulate(
         for i, axis in enumerate(names):
             sample = AxisSample(k, y[i], window[0, :, i], window[1, :, i], window[2, :, i])
             command[k, i] = active[axis].update(sample)
-            state[axis] = Handover(k, command[k, i], sample.error, y[i])
+            state[axis] = state[axis].advanced(k, command[k, i], sample.error, y[i])
         machine.advance(command[k].tolist())
     return ClosedLoopRun(measured, velocity, command)

@@ -25,8 +25,12 @@ from cnc_axis_control.laws.parameters import HandoverSettings
 from cnc_axis_control.laws.preview import limited_jerk, starting_jerk
 from cnc_axis_control.laws.series import plant_inverse_coefficients, trimmed
 from cnc_axis_control.registry import LAWS, build_law
+from cnc_common.table_a2 import TABLE_A2, TABLE_A2_DELAY
+from cnc_interpolator.contour import contour_error
 from cnc_interpolator.standard_parts import circle_program, line_program
 from cnc_interpolator.trajectory import sample_program
+from cnc_sim_plant.discrete import DiscreteAxis
+from cnc_sim_plant.machine import Machine, MeasurementChain
 
 NAMES = list(LAWS)
 FLOOR = HandoverSettings().rate_floor  # V/s: the default handover.rate_floor
@@ -232,3 +236,48 @@ def test_handover_on_a_line_in_cruise_runs_at_the_floor() -> None:
     elapsed = max(_plan(law).elapsed for law in target.values())
     assert steps[: elapsed + 1].max() <= FLOOR * TS * (1.0 + 1e-9)
     assert elapsed < 0.5 / TS
+
+
+def _encoder_machine() -> Machine:
+    """The Table A.2 machine with the 1 um encoder (BLU quantization of y)."""
+    axes = {a: DiscreteAxis(v["b"], v["a"], TABLE_A2_DELAY) for a, v in TABLE_A2.items()}
+    return Machine(axes, chains=dict.fromkeys(TABLE_A2, MeasurementChain(
+        saturation=1000.0, quantization=0.001)), ts=TS)
+
+
+@pytest.mark.parametrize("k", [1000, 2000])
+def test_a_handover_from_a_chattering_law_stays_on_the_path(k: int) -> None:
+    # On the 1 um encoder ISMC's command chatters (0.3 V rms from sample to sample). Starting
+    # P's handover from its last sample held that sample's noise on the axis for as long as the
+    # rate-bounded plan took to remove it: 0.23-0.34 mm off the circle. Started from the fitted
+    # command, the contour error of the handover is that of the same switch without the encoder
+    # (its own, from the change of lag) within a few BLU.
+    program = circle_program(RADIUS, FEED)
+
+    def handover_error(machine: Machine) -> float:
+        switches = tuple(Switch(k, axis, law) for axis, law in laws("p").items())
+        run = simulate(laws("ismc"), machine, REFERENCE, preview=PREVIEW, switches=switches)
+        error = np.abs(contour_error(program.segments, run.measured)) * 1000.0  # um
+        return float(error[k : k + 800].max())
+
+    noisy = handover_error(_encoder_machine())
+    clean = handover_error(linear_machine())
+    assert noisy <= clean + 5.0, (noisy, clean)
+
+
+def test_the_held_command_is_the_last_one_for_a_smooth_law_and_the_line_for_a_noisy_one(
+        ) -> None:
+    blend = CommandBlend.of(context("x"))
+    ages = np.arange(64)
+    smooth = 0.65 - 1e-4 * ages - 2e-7 * ages**2  # a P command near its peak: curved
+    blend.arm(Handover(k=99, last_command=float(smooth[0]),
+                       recent_commands=tuple(smooth.tolist())))
+    assert blend._previous == smooth[0]
+    noise = np.where(ages % 2, 0.3, -0.3)  # zero-mean chatter about a line 0.2 - 1e-3 age
+    line = 0.2 - 1e-3 * ages
+    blend.arm(Handover(k=99, last_command=float(line[0] + noise[0]),
+                       recent_commands=tuple((line + noise).tolist())))
+    # Least squares on e_i = -0.3 (-1)^i about the line (i the age, n = 64 even): the noise has
+    # no mean but sum(i e_i) = 0.15 n, so the slope is off by -1.8/(n^2 - 1) and the intercept
+    # by -0.9/(n + 1) = -0.0138 V.
+    assert blend._previous == pytest.approx(0.2 - 0.9 / 65.0, abs=1e-9)

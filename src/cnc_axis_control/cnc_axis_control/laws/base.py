@@ -50,6 +50,9 @@ class AxisSample(NamedTuple):
         return float(self.position[0]) - self.measured
 
 
+HANDOVER_HISTORY = 64  # samples of command history a handover gets (noise fit, model memory)
+
+
 class Handover(NamedTuple):
     """The running law's state at a switch, for a bumpless start.
 
@@ -60,6 +63,10 @@ class Handover(NamedTuple):
         last_measured: y(k), mm.
         retune: True when the same law is rebuilt for new parameters (a gain change, which
             takes effect at once) rather than replaced by another law (a switch, blended).
+        recent_commands: u(k), u(k-1), ... (V, newest first, at most HANDOVER_HISTORY): what
+            the axis was actually driven with, for the handover's model of the axis (a law whose
+            command is noisy, such as ISMC on a 1 µm encoder, must not have its last command
+            taken as its whole history).
     """
 
     k: int = -1
@@ -67,6 +74,12 @@ class Handover(NamedTuple):
     last_error: float = 0.0
     last_measured: float = 0.0
     retune: bool = False
+    recent_commands: tuple[float, ...] = ()
+
+    def advanced(self, k: int, command: float, error: float, measured: float) -> Handover:
+        """Return the state after sample ``k``: its command, error and measurement."""
+        recent = (command, *self.recent_commands[: HANDOVER_HISTORY - 1])
+        return Handover(k, command, error, measured, recent_commands=recent)
 
 
 class AxisController(Protocol):

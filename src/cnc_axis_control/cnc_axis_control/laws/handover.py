@@ -245,7 +245,9 @@ class CommandBlend:
     with central differences of r_c at k0 + 1 (r_c''' ~ r''' from the preview). Then
     p = (u_ss - raw)/Kp at k0 and k0 + 1, and w = u_prev - u_ss there; before the switch the
     previous law's deviation u_prev - u_ss(k0 - 1) is taken as constant (it followed the same
-    contour, so its command changed like u_ss). Without an integrating axis model no
+    contour, so its command changed like u_ss). u_prev is the previous law's last command,
+    unless its recent commands (:attr:`Handover.recent_commands`) scatter: then it is their
+    fitted line's value at k0 - 1 (:meth:`_held_command`). Without an integrating axis model no
     steady state can be predicted: the step u_prev - raw(k0) is then blended out with a
     raised cosine over ``handover.blend_time``. A gain change (``retune``) takes effect at once.
     """
@@ -290,7 +292,7 @@ class CommandBlend:
         """Start a handover from the previous law's last command (not for a gain change)."""
         if self.samples == 0 or previous.retune or previous.k < 0:
             return
-        self._previous = previous.last_command
+        self._previous = self._held_command(previous.recent_commands or (previous.last_command,))
         self._seen = []
         self._offset = None
         self._n = 0
@@ -327,6 +329,25 @@ class CommandBlend:
         held = [self._previous - steady1, self._previous - steady0]
         self.plan.begin(deviations=[(steady1 - raw1) / self.kp, (steady0 - raw0) / self.kp],
                         commands=[*held, 2.0 * held[1] - held[0]], steady=steady1, elapsed=2)
+
+    def _held_command(self, recent: tuple[float, ...]) -> float:
+        """Return the command the handover starts from: the previous law's last, unless noisy.
+
+        ``recent``: u(k0-1), u(k0-2), ... A line fitted to them (least squares) is the previous
+        law's command without its noise. Where the commands scatter about that line by more
+        than the plan's rate floor (rms), the previous law chattered (ISMC on a 1 µm encoder:
+        0.3 V rms per sample, where a smooth law's commands lie within 0.1 mV of the line), and
+        holding its last sample would drive the axis off the path for as long as the
+        rate-bounded plan takes to remove the offset (0.34 mm on an R10 circle): the handover
+        starts from the line instead, a first step no larger than the previous law's own.
+        """
+        last = float(recent[0])
+        if len(recent) < 3 or self.plan is None:
+            return last
+        ages = -np.arange(len(recent), dtype=float)
+        slope, intercept = np.polyfit(ages, recent, 1)
+        scatter = float(np.sqrt(np.mean((np.asarray(recent) - (slope * ages + intercept)) ** 2)))
+        return last if scatter <= self.plan.floor else float(intercept)
 
     def _raised_cosine(self, raw: float) -> float:
         """Without a plan: u = raw + delta (1 + cos(pi n / N)) / 2, delta = u_prev - raw(0)."""
