@@ -15,6 +15,7 @@ on both axes, and each logs k_s and its first sample (within a few of k_s).
 
 from __future__ import annotations
 
+import itertools
 import re
 import time
 from typing import TYPE_CHECKING
@@ -25,7 +26,7 @@ import rclpy
 from graph_helpers import finish, start_job
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from test_graph_switching import LINEAR, TOLERANCE, _steady_step
+from test_graph_switching import LINEAR, TOLERANCE, _steady_step, shift_rate
 
 from cnc_axis_control.gains import kp_stability_limit
 from cnc_axis_control.model import AxisModel
@@ -33,7 +34,7 @@ from cnc_common.table_a2 import TABLE_A2
 from cnc_interpolator.program_format import program_to_dict
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
-from cnc_tools.params.switch import switch_axes
+from cnc_tools.params.switch import switch_axes, switch_sequence
 
 pytestmark = pytest.mark.timing
 
@@ -158,7 +159,8 @@ def test_one_request_switches_both_axes_at_the_same_sample(tmp_path: Path,
     end = int(np.nonzero(steady_state_mask(traj, settle_time=0.2))[0].max()) + 1
     assert end > k_s + 2000, f"switched too late ({k_s}) to check the handover"
     steps = np.abs(np.diff(u[k_s - 1 : end]))
-    assert steps.max() <= _steady_step("tseec") * (1 + TOLERANCE), (k_s, steps.argmax())
+    bound = _steady_step("tseec") * (1 + TOLERANCE + shift_rate("p", "tseec"))
+    assert steps.max() <= bound, (k_s, steps.argmax())
 
 
 def test_one_request_switches_both_axes_at_the_same_sample_in_real_time(
@@ -181,3 +183,28 @@ def test_one_request_switches_both_axes_at_the_same_sample_in_real_time(
         assert at_sample == outcome.at_sample, output
         assert outcome.at_sample <= first <= outcome.at_sample + 5, output
     assert process.returncode == 0, output
+
+
+def test_a_sequence_of_laws_switches_both_axes_together_every_interval(
+        tmp_path: Path, ros_context: Context, capsys: pytest.CaptureFixture[str]) -> None:
+    # `cnc switch feedforward tseec p --every 0.5`: one node, one discovery; each switch at one
+    # sample for both axes, each requested once the plant's samples are (every - margin) past
+    # the one before, so that it lands about every s of samples later (exactly in real time;
+    # in lockstep the plant's rate, above 1 kHz, stretches the margin's share).
+    node = Node("testswitch_sequence", context=ros_context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    commands, process = _start(tmp_path, node, "lockstep")
+    _wait_for_commands(executor, commands["x"], 400)
+    laws = ["feedforward", "tseec", "p"]
+    code = switch_sequence(node, laws, axes=None, sets=(), margin=0.25, timeout=TIMEOUT_S,
+                            every=0.5)
+    printed = capsys.readouterr().out
+    output = _finish(executor, process)
+    node.destroy_node()
+    assert code == 0, printed
+    chosen = [int(k) for k in re.findall(r"switched to \w+ at sample (\d+)", printed)]
+    assert len(chosen) == len(laws), printed
+    for law, k_s in zip(laws, chosen, strict=True):
+        assert _switch_samples(output, law) == {"x": [(k_s, k_s)], "y": [(k_s, k_s)]}, output
+    assert all(b - a >= 250 for a, b in itertools.pairwise(chosen)), chosen

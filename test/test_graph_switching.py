@@ -25,7 +25,8 @@ from cnc_axis_control.closed_loop import simulate
 from cnc_axis_control.gains import matched_gains
 from cnc_axis_control.laws.base import LawContext
 from cnc_axis_control.laws.feedforward import closed_loop_magnitude
-from cnc_axis_control.laws.parameters import LawSettings
+from cnc_axis_control.laws.handover import path_shift_allowance
+from cnc_axis_control.laws.parameters import HandoverSettings, LawSettings
 from cnc_axis_control.model import AxisModel
 from cnc_axis_control.registry import build_law, law_names
 from cnc_axis_control.settings import AxisSettings
@@ -50,6 +51,13 @@ ORDER = [n for n in law_names() if n != "p"] + ["p"]
 # steady change is smaller by its radial attenuation |Gcl(j w)| (1/|Gcl| - 1 = 3.8e-5 on X at
 # w = 1.67 rad/s, 0.04 uV of 1.09 mV per sample); the other laws' own changes equal the bound.
 TOLERANCE = 1.0 / closed_loop_magnitude(MODELS["x"], KP["x"], 1000.0 / 60.0 / 10.0) - 1.0 + 1e-9
+
+
+def shift_rate(previous: str, law: str) -> float:
+    """The handover's path shift's share of the command change from ``previous`` to ``law``."""
+    lags = [build_law(name, LawContext("x", 1e-3, replace_values(LawSettings(), {"kp": KP["x"]}),
+                                       MODELS["x"], 20)).steady_lag for name in (previous, law)]
+    return path_shift_allowance(lags[1] - lags[0], HandoverSettings().blend_time)
 
 
 @functools.cache
@@ -125,14 +133,14 @@ def test_switching_laws_mid_contour_is_bumpless(tmp_path, ros_context) -> None:
     last = int(np.nonzero(steady)[0].max()) + 1 - PREVIEW
     assert switches[-1][1] < last - 100, f"switched too late ({switches[-1][1]}) to check"
     ends = [k for _, k in switches[1:]] + [last]
-    for (law, k), end in zip(switches, ends, strict=True):
+    for previous, (law, k), end in zip(["p", *ORDER[:-1]], switches, ends, strict=True):
         # The first command of the new law continues the last one, and no sample of the
         # handover, from the switch to the next one (or to the end of the steady part that the
         # preview sees), changes by more than the new law's own steady change.
         assert u[k] == u[k - 1], (law, k)
         steps = np.abs(np.diff(u[k - 1 : end]))
         worst = int(steps.argmax())
-        assert steps[worst] <= _steady_step(law) * (1 + TOLERANCE), (
+        assert steps[worst] <= _steady_step(law) * (1 + TOLERANCE + shift_rate(previous, law)), (
             law, k, worst, steps[worst], _steady_step(law))
 
 

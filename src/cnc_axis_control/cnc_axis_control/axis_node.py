@@ -138,7 +138,7 @@ class AxisNode(GraphNode):
         not answer that sample: in real time it answers only the newest one).
         """
         retune = settings.controller == self.settings.controller
-        law.handover(self.state._replace(retune=retune))
+        law.handover(self.state._replace(retune=retune, lag=self.law.steady_lag))
         self.law, self.settings = law, settings
         note = "" if at_sample is None else f" (switch at sample {at_sample})"
         self.get_logger().info(

@@ -68,7 +68,8 @@ def simulate(
     for k in range(n):
         while pending and pending[0].k == k:
             switch = pending.pop(0)
-            switch.law.handover(state[switch.axis])
+            switch.law.handover(state[switch.axis]._replace(
+                lag=active[switch.axis].steady_lag))
             active[switch.axis] = switch.law
         y, v = machine.measure()
         measured[k], velocity[k] = y, v

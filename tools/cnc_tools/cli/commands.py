@@ -87,7 +87,7 @@ def switch(args: argparse.Namespace) -> int:
     from cnc_tools.params import switch as switch_tool  # noqa: PLC0415
 
     return switch_tool.main(args.law, axes=args.axes, sets=args.set, margin=args.margin,
-                            timeout=args.timeout)
+                            timeout=args.timeout, every=args.every)
 
 
 def bench(args: argparse.Namespace) -> int:

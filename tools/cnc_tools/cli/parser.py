@@ -115,8 +115,13 @@ def _add_switch(sub: _SubParsers) -> None:
     switch = sub.add_parser("switch", help="switch every axis to a law at the same sample",
                             description="Switch the axes of the running graph to LAW at one "
                             "common future sample, each with its bumpless handover: every axis "
-                            "is validated first, and either all switch or none does.")
-    switch.add_argument("law", metavar="LAW", help="the law (p, zpetc, tseec, ismc, ...)")
+                            "is validated first, and either all switch or none does. Several "
+                            "laws switch one after the other, --every seconds apart, from one "
+                            "process (the graph is discovered once).")
+    switch.add_argument("law", metavar="LAW", nargs="+",
+                        help="the law (p, zpetc, tseec, ismc, ...), or a sequence of laws")
+    switch.add_argument("--every", type=float, default=1.0, metavar="S",
+                        help="seconds between the switches of a sequence (default 1)")
     switch.add_argument("--axes", nargs="+", metavar="AXIS",
                         help="axes to switch (default: every machine axis)")
     switch.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",

@@ -65,7 +65,7 @@ if TYPE_CHECKING:
     from rclpy.node import Node
 
 __all__ = ["DEFAULT_MARGIN_S", "SwitchOutcome", "local_problem", "main", "switch_axes",
-           "switch_sample"]
+           "switch_sample", "switch_sequence"]
 
 DEFAULT_MARGIN_S = 0.25
 """Default time from the newest sample to k_s, s: the requests' way to every axis node."""
@@ -340,24 +340,64 @@ def _named(axis: str, reason: str) -> str:
     return reason if reason.startswith(f"axis {axis}") else f"axis {axis}: {reason}"
 
 
-def main(law: str, *, axes: Sequence[str] | None = None, sets: Sequence[str] = (),
-         margin: float = DEFAULT_MARGIN_S, timeout: float = CLI_TIMEOUT_S) -> int:
-    """``cnc switch LAW [--axes ...] [--set NAME=VALUE ...]``; return the exit code."""
-    for name, value in (("--margin", margin), ("--timeout", timeout)):
+def main(laws: str | Sequence[str], *, axes: Sequence[str] | None = None,
+         sets: Sequence[str] = (), margin: float = DEFAULT_MARGIN_S,
+         timeout: float = CLI_TIMEOUT_S, every: float = 1.0) -> int:
+    """``cnc switch LAW [LAW ...] [--axes ...] [--set NAME=VALUE ...] [--every S]``.
+
+    Each law of a sequence switches ``every`` s of samples after the one before it (the plant's
+    sample clock, not this process's), from one node, so that the graph is discovered once; a
+    refused switch ends the sequence. Returns the exit code.
+    """
+    sequence = [laws] if isinstance(laws, str) else list(laws)
+    for name, value in (("--margin", margin), ("--timeout", timeout), ("--every", every)):
         if not math.isfinite(value) or value <= 0.0:
             print(f"error: {name}={value} s must be positive and finite", file=sys.stderr)
             return 2
     rclpy.init(args=[])
     node = rclpy.create_node("cnc_switch")
     try:
-        outcome = switch_axes(node, law, axes=axes, sets=parse_sets(sets), margin=margin,
-                              timeout=timeout)
+        return switch_sequence(node, sequence, axes=axes, sets=parse_sets(sets),
+                                margin=margin, timeout=timeout, every=every)
     except ParamToolError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
     finally:
         node.destroy_node()
         try_shutdown()
-    code, message = report(outcome, law)
-    print(message, file=sys.stdout if code == 0 else sys.stderr)
-    return code
+
+
+def switch_sequence(node: Node, sequence: Sequence[str], *, axes: Sequence[str] | None,
+                     sets: Sequence[tuple[str, str]], margin: float, timeout: float,
+                     every: float) -> int:
+    """Switch to each law of ``sequence`` in turn, ``every`` s of samples apart; exit code."""
+    executor = node.executor  # held for the whole sequence: a node keeps only a weak reference
+    if executor is None:
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    ts = _sample_time(node, timeout) if len(sequence) > 1 else 0.0
+    previous: int | None = None
+    for law in sequence:
+        if previous is not None:
+            _wait_for_sample(node, previous + round((every - margin) / ts), ts, timeout + every)
+        outcome = switch_axes(node, law, axes=axes, sets=sets, margin=margin, timeout=timeout)
+        code, message = report(outcome, law)
+        print(message, file=sys.stdout if code == 0 else sys.stderr, flush=True)
+        if code != 0:
+            return code
+        previous = outcome.at_sample or 0
+    return 0
+
+
+def _sample_time(node: Node, timeout: float) -> float:
+    """Return the plant's sample time from the first axis node's ``ts`` parameter, s."""
+    watch = _SampleWatch(node)
+    _spin_until(node, lambda: watch.newest is not None, f"no {JOINT_STATES_TOPIC}", timeout)
+    return float(get_parameters(node, f"/axis_{watch.axes[0]}", ["ts"], timeout=timeout)["ts"])
+
+
+def _wait_for_sample(node: Node, sample: int, ts: float, timeout: float) -> None:
+    """Spin until the plant's newest sample (sample time ``ts``, s) reaches ``sample``."""
+    watch = _SampleWatch(node)
+    _spin_until(node, lambda: (watch.sample(ts) or 0) >= sample,
+                f"the plant did not reach sample {sample}", timeout)

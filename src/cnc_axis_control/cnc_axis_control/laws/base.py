@@ -67,6 +67,8 @@ class Handover(NamedTuple):
             the axis was actually driven with, for the handover's model of the axis (a law whose
             command is noisy, such as ISMC on a 1 µm encoder, must not have its last command
             taken as its whole history).
+        lag: The previous law's steady lag behind its reference, s (:attr:`AxisController.
+            steady_lag`), for a handover that moves the axis along its path.
     """
 
     k: int = -1
@@ -75,6 +77,7 @@ class Handover(NamedTuple):
     last_measured: float = 0.0
     retune: bool = False
     recent_commands: tuple[float, ...] = ()
+    lag: float = 0.0
 
     def advanced(self, k: int, command: float, error: float, measured: float) -> Handover:
         """Return the state after sample ``k``: its command, error and measurement."""
@@ -83,7 +86,19 @@ class Handover(NamedTuple):
 
 
 class AxisController(Protocol):
-    """A position-control law of one axis."""
+    """A position-control law of one axis.
+
+    Attributes:
+        steady_lag: How far the law's steady path lags its reference in time, s (P: its loop's
+            eps_1 = 1/K; a law that cancels the lag: 0). A switch between laws of different
+            lags moves the axes along the path (:class:`~cnc_axis_control.laws.handover.
+            CommandBlend`).
+    """
+
+    @property
+    def steady_lag(self) -> float:
+        """The law's steady lag behind its reference, s."""
+        ...
 
     def update(self, sample: AxisSample) -> float:
         """Return the command u(k) in V for ``sample``."""

@@ -77,8 +77,14 @@ class FeedforwardLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r(k) - c a(k) - y(k)), V."""
+        sample = self._blend.shifted(sample)
         shifted = sample.error - self.coefficient * float(sample.acceleration[0])
         return self._blend.apply(self.kp * shifted, sample)
+
+    @property
+    def steady_lag(self) -> float:
+        """How far the steady path lags the reference, s (the blend's)."""
+        return self._blend.steady_lag
 
     def handover(self, previous: Handover) -> None:
         """Hand over from the previous law's last command (a gain change is not blended)."""

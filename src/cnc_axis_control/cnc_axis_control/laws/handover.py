@@ -24,12 +24,13 @@ if TYPE_CHECKING:
     from cnc_axis_control.laws.base import AxisSample, Handover, LawContext
     from cnc_axis_control.model import AxisModel
 
-__all__ = ["HANDOVER", "CommandBlend", "HandoverPlan"]
+__all__ = ["HANDOVER", "CommandBlend", "HandoverPlan", "PathShift", "path_shift_allowance"]
 
 HANDOVER = law_specs("handover")
 """The handover parameters every law declares (``handover.blend_time``, ``.rate_floor``)."""
 
 
+MEDIAN_SECOND_DIFFERENCE = 0.6745 * math.sqrt(6.0)  # median |Δ²n| / sigma of white noise n
 _SETTLED_V = 1e-9  # V: a command deviation this small is no deviation
 _SETTLED_MM = 1e-9  # mm: nor is a position deviation this small
 
@@ -188,6 +189,31 @@ class HandoverPlan:
         return float(np.dot(self._final_p, self._p) + np.dot(self._final_w, self._w))
 
 
+def _time_shifted(values: npt.ArrayLike, delta: float) -> np.ndarray:
+    """Return x(j + delta) of a sampled row x to second order (:meth:`CommandBlend.shifted`)."""
+    x = np.asarray(values, dtype=float)
+    first = np.diff(x)
+    second = np.diff(x, 2)
+    first = np.append(first, first[-1])
+    second = np.append(second, second[-1:].repeat(2))
+    return x + delta * (first - 0.5 * second) + 0.5 * delta * delta * second
+
+
+def path_shift_allowance(lag_change: float, blend_time: float) -> float:
+    """Return how much more than its own steady change a shifted law's command changes.
+
+    The shift of eq. (10) runs the reference's time faster or slower by at most
+    r = |d delta / dk| = pi |ΔL| / (2 blend_time) (ΔL and blend_time in s). A command that
+    follows the path's velocity changes, per sample, with the path's acceleration along the
+    shifted time, so by up to (1 + r)^2 times the unshifted change: the allowance is
+    (1 + r)^2 - 1 (3.2 % for ΔL = 10 ms over 1 s; 0 for equal lags or without blending).
+    """
+    if blend_time <= 0.0:
+        return 0.0
+    rate = math.pi * abs(lag_change) / (2.0 * blend_time)
+    return (1.0 + rate) ** 2 - 1.0
+
+
 def _braking(remaining: float, beta: float) -> float:
     """Return w* of eq. (7) for the remaining area ``remaining`` (V samples)."""
     size = abs(remaining)
@@ -226,6 +252,46 @@ def _final_value_weights(model: AxisModel, n_p: int, n_w: int) -> tuple[np.ndarr
     return f_p, f_w
 
 
+class PathShift:
+    """Eq. (10) of :class:`CommandBlend`: the new law's reference window shifted in time.
+
+    Armed at a switch with the two laws' steady lags; then each :meth:`shifted` sample runs the
+    shift one sample on, from delta_0 = (L_new - L_prev)/Ts to 0 over ``samples`` samples.
+    """
+
+    def __init__(self, ts: float, samples: int) -> None:
+        """Shift over ``samples`` samples of ``ts`` s (0: never)."""
+        self.ts = ts
+        self.samples = samples
+        self.start = 0.0  # delta_0, samples
+        self.done = 0  # samples shifted
+
+    def arm(self, lag: float, previous_lag: float) -> None:
+        """Start a shift from a law of steady lag ``previous_lag`` to one of ``lag`` (s)."""
+        self.start = (lag - previous_lag) / self.ts if self.samples else 0.0
+        self.done = 0
+
+    @property
+    def active(self) -> bool:
+        """True while the shift runs."""
+        return self.start != 0.0 and self.done <= self.samples
+
+    def shifted(self, sample: AxisSample) -> AxisSample:
+        """Return ``sample`` with its reference window shifted by delta(k) of eq. (10).
+
+        Every row of the window x (position, velocity, acceleration) becomes
+        x + delta x' + delta^2 x'' / 2 with x' = Δx - Δ²x / 2 and x'' = Δ²x from forward
+        differences (the last ones repeated at the window's end).
+        """
+        if not self.active or len(sample.position) < 3:
+            return sample
+        delta = self.start * 0.5 * (1.0 + math.cos(math.pi * self.done / self.samples))
+        self.done += 1
+        return sample._replace(position=_time_shifted(sample.position, delta),
+                               velocity=_time_shifted(sample.velocity, delta),
+                               acceleration=_time_shifted(sample.acceleration, delta))
+
+
 class CommandBlend:
     """The handover of a law u = Kp (r_c(k) - y(k)) with a corrected reference r_c (P family).
 
@@ -250,10 +316,31 @@ class CommandBlend:
     fitted line's value at k0 - 1 (:meth:`_held_command`). Without an integrating axis model no
     steady state can be predicted: the step u_prev - raw(k0) is then blended out with a
     raised cosine over ``handover.blend_time``. A gain change (``retune``) takes effect at once.
+
+    **Along the path.** Laws differ in how far their steady path lags the reference in time
+    (``steady_lag`` L: P's 1/K = eps_1, 10 ms here; TSEEC, ZPETC and ISMC cancel it). Planned per
+    axis, the move from one lag to the other leaves each axis on its own braking curve, and the
+    two axes together leave the contour (9-15 µm on an R10 circle at 1000 mm/min). Instead the new
+    law follows its reference shifted in time,
+
+        r(k) -> r(k + delta(k)),    delta(k) = delta_0 (1 + cos(pi n / N)) / 2,              (10)
+        delta_0 = (L_new - L_prev) / Ts,  n = k - k0 = 0..N,  N = handover.blend_time / Ts:
+
+    the law runs on its sample's reference window shifted in time, to second order from the
+    window's differences (:meth:`shifted`; the Taylor remainder, delta^3 / 6 times the third
+    difference, is below 0.01 µm for delta = 10 samples on that circle), so its own corrections
+    (TSEEC's, ZPETC's) shift with it. At k0 the shifted law's steady path is where the previous
+    law left the axis; at the end it is its own. delta and L are the same on every axis of a
+    machine with matched gains, so the axes move along the path, only in time (0.8-1.3 µm
+    instead of 4-15 µm). The shift runs the reference faster or slower by at most
+    |d delta/dk| = pi |delta_0| / (2N) = pi |L_new - L_prev| / (2 blend_time) (1.6 % for 10 ms
+    over 1 s), so the command may change by up to (1 + that)^2 times the new law's own steady
+    change (:func:`path_shift_allowance`).
     """
 
     def __init__(self, kp: float, ts: float, *, blend_time: float,
-                 plan: HandoverPlan | None = None, eps: npt.ArrayLike = (0.0,) * 4) -> None:
+                 plan: HandoverPlan | None = None, eps: npt.ArrayLike = (0.0,) * 4,
+                 lag: float | None = None) -> None:
         """Create the blend of a law with gain ``kp`` (V/mm) at sample time ``ts`` (s).
 
         Args:
@@ -263,12 +350,17 @@ class CommandBlend:
                 0 switches without blending.
             plan: The handover planner of the axis, or None without an axis model.
             eps: eps_0..eps_3 of the P loop (s^i), for eq. (9).
+            lag: The law's steady lag L, s, for eq. (10); None: the P loop's eps_1 (0 without
+                a plan).
         """
         self.kp = kp
         self.ts = ts
         self.samples = max(round(blend_time / ts), 0)
         self.plan = plan
         self.eps = np.asarray(eps, dtype=float)
+        default_lag = float(self.eps[1]) if plan is not None else 0.0
+        self.steady_lag = default_lag if lag is None else lag
+        self.path = PathShift(ts, self.samples)
         self._previous = 0.0
         self._seen: list[tuple[float, float, float]] = []  # raw, r_c, r'' of the first samples
         self._offset: float | None = None  # raised cosine: the step, once known
@@ -276,8 +368,11 @@ class CommandBlend:
         self.active = False
 
     @classmethod
-    def of(cls, context: LawContext) -> CommandBlend:
-        """Return the blend of the law described by ``context`` (its ``kp`` and axis model)."""
+    def of(cls, context: LawContext, *, lag: float | None = None) -> CommandBlend:
+        """Return the blend of the law described by ``context`` (its ``kp`` and axis model).
+
+        ``lag``: the law's steady lag, s (default: the P loop's, eps_1).
+        """
         kp = context.settings.kp
         blend_time = context.settings.handover.blend_time
         model = context.model
@@ -286,13 +381,15 @@ class CommandBlend:
         plan = HandoverPlan(model, floor=context.settings.handover.rate_floor,
                             max_time=blend_time)
         return cls(kp, context.ts, blend_time=blend_time, plan=plan,
-                   eps=error_coefficients(model, kp, 3))
+                   eps=error_coefficients(model, kp, 3), lag=lag)
 
     def arm(self, previous: Handover) -> None:
         """Start a handover from the previous law's last command (not for a gain change)."""
         if self.samples == 0 or previous.retune or previous.k < 0:
             return
         self._previous = self._held_command(previous.recent_commands or (previous.last_command,))
+        if self.plan is not None:
+            self.path.arm(self.steady_lag, previous.lag)
         self._seen = []
         self._offset = None
         self._n = 0
@@ -310,10 +407,24 @@ class CommandBlend:
             if len(self._seen) < 3:
                 return self._previous
             self._start()
-        p = self.plan.deviation()
-        command = self.plan.command(raw + self.kp * p, sample)
-        self.active = self.plan.active
+        command = raw  # the plan done, the path shift goes on alone
+        if self.plan.active:
+            command = self.plan.command(raw + self.kp * self.plan.deviation(), sample)
+        self.active = self.plan.active or self.path.active
         return command
+
+    @property
+    def elapsed(self) -> int:
+        """Samples of the last or running handover: the plan's, or the path shift's if longer."""
+        planned = 0 if self.plan is None else self.plan.elapsed
+        return max(planned, self.path.done)
+
+    def shifted(self, sample: AxisSample) -> AxisSample:
+        """Return ``sample`` with its reference shifted in time (eq. (10), :class:`PathShift`).
+
+        The law runs on the shifted sample, so its own corrections (TSEEC's, ZPETC's) shift too.
+        """
+        return self.path.shifted(sample)
 
     def _start(self) -> None:
         """Start the plan at k0 + 1 from r_c(k0..k0+2) and r''(k0..k0+2), eq. (9)."""
@@ -333,21 +444,26 @@ class CommandBlend:
     def _held_command(self, recent: tuple[float, ...]) -> float:
         """Return the command the handover starts from: the previous law's last, unless noisy.
 
-        ``recent``: u(k0-1), u(k0-2), ... A line fitted to them (least squares) is the previous
-        law's command without its noise. Where the commands scatter about that line by more
-        than the plan's rate floor (rms), the previous law chattered (ISMC on a 1 µm encoder:
-        0.3 V rms per sample, where a smooth law's commands lie within 0.1 mV of the line), and
-        holding its last sample would drive the axis off the path for as long as the
-        rate-bounded plan takes to remove the offset (0.34 mm on an R10 circle): the handover
-        starts from the line instead, a first step no larger than the previous law's own.
+        ``recent``: u(k0-1), u(k0-2), ... Their noise is estimated from the median of the
+        second differences (for white noise of deviation sigma, |Δ²u| has the median
+        0.6745 sqrt(6) sigma = 1.652 sigma; a smooth law's Δ²u is u'' Ts², about 1 µV here, and
+        the few kinks of a handover in the history do not move a median). Where that sigma
+        exceeds the plan's rate floor, the previous law chattered (ISMC on a 1 µm encoder:
+        0.3 V per sample), and holding its last sample would drive the axis off the path for as
+        long as the rate-bounded plan takes to remove the offset (0.34 mm on an R10 circle):
+        the handover starts instead from a line fitted to the commands (least squares), at
+        k0 - 1, a first step no larger than the previous law's own.
         """
         last = float(recent[0])
-        if len(recent) < 3 or self.plan is None:
+        if len(recent) < 4 or self.plan is None:
             return last
-        ages = -np.arange(len(recent), dtype=float)
-        slope, intercept = np.polyfit(ages, recent, 1)
-        scatter = float(np.sqrt(np.mean((np.asarray(recent) - (slope * ages + intercept)) ** 2)))
-        return last if scatter <= self.plan.floor else float(intercept)
+        commands = np.asarray(recent, dtype=float)
+        sigma = float(np.median(np.abs(np.diff(commands, 2)))) / MEDIAN_SECOND_DIFFERENCE
+        if sigma <= self.plan.floor:
+            return last
+        ages = -np.arange(len(commands), dtype=float)
+        _, intercept = np.polyfit(ages, commands, 1)
+        return float(intercept)
 
     def _raised_cosine(self, raw: float) -> float:
         """Without a plan: u = raw + delta (1 + cos(pi n / N)) / 2, delta = u_prev - raw(0)."""

@@ -112,7 +112,7 @@ import numpy as np
 
 from cnc_axis_control.errors import ControllerError
 from cnc_axis_control.laws.base import AxisSample, Handover, LawContext, LawSpec
-from cnc_axis_control.laws.handover import HandoverPlan
+from cnc_axis_control.laws.handover import HandoverPlan, PathShift
 from cnc_axis_control.laws.parameters import LAW_SPECS, law_specs
 from cnc_axis_control.laws.preview import ReferenceHistory, starting_jerk
 from cnc_axis_control.laws.robustness import Feedback
@@ -229,15 +229,19 @@ def design_ismc(model: AxisModel, *, bandwidth: float, ki: float, rho: float, ph
 class IsmcLaw:
     """Integral sliding mode control, eqs. (3)-(4), with output limit and anti-windup."""
 
-    def __init__(self, design: IsmcDesign, *, plan: HandoverPlan | None = None) -> None:
+    def __init__(self, design: IsmcDesign, *, plan: HandoverPlan | None = None,
+                 path: PathShift | None = None) -> None:
         """Create the law from its design, at rest.
 
         Args:
             design: The ISMC design.
             plan: The handover after a switch; None continues from the previous law's last
                 state instead (see the module docstring).
+            path: The reference's shift in time after a switch from a law with a lag
+                (:class:`~cnc_axis_control.laws.handover.PathShift`), or None.
         """
         self.design = design
+        self._path = path
         self.integral = 0.0
         self._plan = plan
         self._continue: float | None = None  # command to continue from (integral init)
@@ -254,6 +258,8 @@ class IsmcLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return u(k) = clip(u_eq + (ki/b0) I + rho sat(s/phi)), V, plus the handover's w."""
+        if self._path is not None:
+            sample = self._path.shifted(sample)
         previous, plan = self._previous, self._plan
         if not self._started:
             self._start(sample)
@@ -270,10 +276,14 @@ class IsmcLaw:
         shifted = sample._replace(measured=sample.measured - plan.deviation())
         return self._limit(plan.command(self._sliding(shifted), sample))
 
+    steady_lag = 0.0  # s: the sliding surface holds e = 0 on the path, no lag
+
     def handover(self, previous: Handover) -> None:
         """Start from the previous law's state so the first command equals its last one."""
         self._started = False
         self._previous = previous
+        if self._path is not None and not previous.retune and previous.k >= 0:
+            self._path.arm(self.steady_lag, previous.lag)
 
     def _anchored(self, sample: AxisSample, plan: HandoverPlan) -> float:
         """Run on y - p with the measured p = y - r while the model's memory fills.
@@ -470,7 +480,8 @@ def _build(context: LawContext) -> IsmcLaw:
     blend_time = context.settings.handover.blend_time
     plan = (HandoverPlan(context.model, floor=context.settings.handover.rate_floor,
                          max_time=blend_time) if blend_time > 0.0 else None)
-    return IsmcLaw(design, plan=plan)
+    path = PathShift(context.ts, round(blend_time / context.ts)) if plan is not None else None
+    return IsmcLaw(design, plan=plan, path=path)
 
 
 SPEC = LawSpec(

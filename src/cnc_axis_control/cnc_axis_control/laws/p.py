@@ -35,8 +35,15 @@ class ProportionalLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r(k) - y(k)), blended after a switch."""
-        raw = self.kp * sample.error
-        return raw if self._blend is None else self._blend.apply(raw, sample)
+        if self._blend is None:
+            return self.kp * sample.error
+        sample = self._blend.shifted(sample)
+        return self._blend.apply(self.kp * sample.error, sample)
+
+    @property
+    def steady_lag(self) -> float:
+        """How far the steady path lags the reference, s (the blend's, 0 without a model)."""
+        return 0.0 if self._blend is None else self._blend.steady_lag
 
     def handover(self, previous: Handover) -> None:
         """Blend from the previous law's last command (a gain change is not blended)."""

@@ -281,6 +281,7 @@ class StictionLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return Kp e(k) + dir u_c(k), V."""
+        sample = self._blend.shifted(sample)
         self._schedule(sample)
         if self._scheduled is not None and sample.k >= self._scheduled[0]:
             self._pulse = _Pulse(self._scheduled[1], sample.measured, self._scheduled[2])
@@ -290,6 +291,11 @@ class StictionLaw:
             self._gain.update(sample.error, float(sample.velocity[0]),
                               float(sample.acceleration[0]))
         return self._blend.apply(self.design.kp * sample.error + pulse, sample)
+
+    @property
+    def steady_lag(self) -> float:
+        """How far the steady path lags the reference, s (the blend's)."""
+        return self._blend.steady_lag
 
     def handover(self, previous: Handover) -> None:
         """Blend out any command step; the reference is taken as moving already.

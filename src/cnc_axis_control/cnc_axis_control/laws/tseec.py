@@ -119,6 +119,7 @@ class TseecLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r(k) + g delta_f(k) - y(k)), V."""
+        sample = self._blend.shifted(sample)
         ahead = self.half + 2
         now = np.vstack((sample.velocity[:ahead], sample.acceleration[:ahead]))
         if self._past is None:
@@ -129,6 +130,11 @@ class TseecLaw:
         self._past = window[:, 1 : self.half + 2]
         correction = self.gain * float(np.dot(self.taps, delta[: len(self.taps)]))
         return self._blend.apply(self.kp * (sample.error + correction), sample)
+
+    @property
+    def steady_lag(self) -> float:
+        """How far the steady path lags the reference, s (the blend's)."""
+        return self._blend.steady_lag
 
     def handover(self, previous: Handover) -> None:
         """Restart the filter from the current reference and hand over the command."""
@@ -167,7 +173,7 @@ def _build(context: LawContext) -> TseecLaw:
     phi = inverse_coefficients(context.model, settings.kp, settings.tseec.order)[1:]
     taps = gaussian_taps(settings.tseec.filter_cutoff, context.ts)
     return TseecLaw(settings.kp, phi, taps, gain=settings.tseec.gain, ts=context.ts,
-                    blend=CommandBlend.of(context))
+                    blend=CommandBlend.of(context, lag=0.0))
 
 
 def _default_preview() -> int:

@@ -127,6 +127,7 @@ class ZpetcLaw:
 
     def update(self, sample: AxisSample) -> float:
         """Return Kp (r_c(k) - y(k)), V."""
+        sample = self._blend.shifted(sample)
         d = self.design
         if not self._reference.ready:
             self._start(sample)
@@ -138,6 +139,11 @@ class ZpetcLaw:
         self._reference.push(float(sample.position[0]))
         self._compensated.push(compensated)
         return self._blend.apply(d.kp * (compensated - sample.measured), sample)
+
+    @property
+    def steady_lag(self) -> float:
+        """How far the steady path lags the reference, s (the blend's)."""
+        return self._blend.steady_lag
 
     def handover(self, previous: Handover) -> None:
         """Restart the prefilter in steady state and hand over the command."""
@@ -185,7 +191,7 @@ def _build(context: LawContext) -> ZpetcLaw:
     if context.model is None:
         raise ControllerError(f"axis {context.axis}: zpetc needs an axis model")
     design = design_zpetc(context.model, context.settings.kp, context.settings.zpetc.zero_radius)
-    return ZpetcLaw(design, context.ts, CommandBlend.of(context))
+    return ZpetcLaw(design, context.ts, CommandBlend.of(context, lag=0.0))
 
 
 SPEC = LawSpec(
