@@ -21,18 +21,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench_realtime_laws import Run, run_once
+from bench_realtime_laws import Run, run_once, tick_text
 
 HAL = {"machine": "hal/sim_machine.hal", "nets": "hal/plant_nets.hal"}
 
 
 def _row(label: str, run: Run, lockstep: Run) -> str:
-    tick = ("" if run.tick_p99_us is None else
-            f"  tick p99 {run.tick_p99_us:7.0f} us max {run.tick_max_us:8.0f} us "
-            f"misses {run.misses}")
-    code = "" if run.code == 0 else f"  EXIT {run.code}"
     return (f"{label:34s} p99 {run.p99_um:8.3f} um ({run.p99_um / lockstep.p99_um:5.2f} x "
-            f"lockstep)  max {run.max_um:8.3f} um{tick}{code}")
+            f"lockstep)  max {run.max_um:8.3f} um{tick_text(run)}")
 
 
 def main() -> int:

@@ -88,10 +88,15 @@ def stall_bound_um(tick_max_us: float | None) -> float:
     return (FEED_MM_S * stall_s) ** 2 / (2.0 * RADIUS_MM) * 1000.0
 
 
-def _row(law: str, label: str, run: Run, lockstep: Run | None) -> str:
+def tick_text(run: Run) -> str:
+    """Return the run's tick statistics and, when it failed, its exit code, for a table row."""
     tick = ("" if run.tick_p99_us is None else
             f"  tick p99 {run.tick_p99_us:7.0f} us max {run.tick_max_us:8.0f} us "
             f"misses {run.misses}")
+    return tick + ("" if run.code == 0 else f"  EXIT {run.code}")
+
+
+def _row(law: str, label: str, run: Run, lockstep: Run | None) -> str:
     verdict = ""
     if lockstep is not None:
         limit = 2.0 * lockstep.p99_um + 1.0
@@ -99,9 +104,8 @@ def _row(law: str, label: str, run: Run, lockstep: Run | None) -> str:
         verdict = (f"  p99 {'<=' if run.p99_um <= limit else '>'} {limit:.3f}"
                    f"  max {'<=' if run.max_um <= bound else '>'} 10 + stall bound "
                    f"{bound - 10.0:.3f}")
-    code = "" if run.code == 0 else f"  EXIT {run.code}"
     return (f"{law:12s} {label:20s} p99 {run.p99_um:8.3f} um  max {run.max_um:8.3f} um"
-            f"{tick}{verdict}{code}")
+            f"{verdict}{tick_text(run)}")
 
 
 def main() -> int:

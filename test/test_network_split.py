@@ -8,6 +8,7 @@ split (plant and axes together) is what the cable test and docs/deployment.md us
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -23,7 +24,7 @@ from graph_helpers import JobRun, run_job
 from netns_helpers import NetnsPair, netns_pair, skip_reason
 from split_graph import SplitRun, start_split, wait_split
 
-from cnc_common.dds_profile import NetworkSetting
+from cnc_common.dds_profile import NetworkSetting, ReliabilityTimes
 
 if TYPE_CHECKING:
     import subprocess
@@ -135,10 +136,12 @@ def test_packet_loss_keeps_lockstep_identical_and_half_its_rate(
 def test_rate_limited_link_keeps_lockstep_identical(
         pair: NetnsPair, reference: JobRun, tmp_path: Path) -> None:
     # 5 Mbit/s each way: the link, not the hosts, sets the pace (about a quarter of the
-    # loss-free rate here). At 2 Mbit/s the 2 ms heartbeats congest it; docs/deployment.md.
+    # loss-free rate here). The lan default's 1 ms heartbeats congest it, 2 ms do not; at
+    # 2 Mbit/s 20 ms are needed (docs/deployment.md).
     for host in pair.hosts:
         host.limit_rate("5mbit", burst="64kb", latency="100ms")
-    limited = run_split(pair, reference, tmp_path)
+    slow_link = dataclasses.replace(LAN, times=ReliabilityTimes(heartbeat_period=0.002))
+    limited = run_split(pair, reference, tmp_path, setting=slow_link)
     assert_identical(limited.trace(), reference.trace())
     print(f"5 Mbit/s link: {limited.rate:.0f} samples/s")
 

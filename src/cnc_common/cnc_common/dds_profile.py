@@ -69,12 +69,13 @@ class ReliabilityTimes:
         nack_response_delay: Writer delay before answering a NACK with the repair, s.
         heartbeat_response_delay: Reader delay before answering a heartbeat with a NACK, s.
 
-    Measured (docs/deployment.md): 2 ms keeps lockstep at 0.65-1.0 of its loss-free rate with
-    5 % loss where the defaults stall for seconds per loss, but its heartbeats congest a link
-    of 2 Mbit/s (the loop stops); there, 20 ms works.
+    Measured (docs/deployment.md): 1 ms keeps lockstep at 0.74-0.80 of its loss-free rate with
+    5 % loss (2 ms: 0.43, since the loop got faster) where the defaults stall for seconds per
+    loss, but its heartbeats congest a link of 5 Mbit/s, where 2 ms works, and 2 ms congest
+    one of 2 Mbit/s, where 20 ms works.
     """
 
-    heartbeat_period: float = 0.002
+    heartbeat_period: float = 0.001
     nack_response_delay: float = 0.0
     heartbeat_response_delay: float = 0.0
 
