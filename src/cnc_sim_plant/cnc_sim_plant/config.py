@@ -99,7 +99,7 @@ def backend_specs(backend: str) -> list[ParamSpec]:
         return []
     return [
         ParamSpec("hal.component", "cnc_plant", "HAL: name of the plant's userspace component "
-                  "(pins <name>.<axis>.command, .position-fb, ...; README, HAL backend).",
+                  "(pins <name>.<axis>.command, .position-fb, ...; docs/hal.md).",
                   read_only=True),
         ParamSpec("hal.nets_file", "", "HAL: file of nets wiring the component's pins, loaded "
                   "with halcmd -f once the component is ready (empty: wired elsewhere).",
