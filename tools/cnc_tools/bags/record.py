@@ -47,9 +47,11 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
     from types import FrameType
 
-__all__ = ["BagSink", "RecorderNode", "main", "subscriber_qos", "to_bag_qos"]
+__all__ = ["BagSink", "RecorderNode", "drain_received", "main", "subscriber_qos", "to_bag_qos"]
 
 PROGRESS_EVERY_S = 10.0  # s between progress lines of a long recording
+DRAIN_QUIET_S = 0.25  # s: after a stop, the queue counts as drained once nothing came this long
+DRAIN_MAX_S = 5.0  # s: the longest a stop keeps writing (a stop during a live run still ends)
 
 DISCOVERY_PERIOD_S = 0.1
 SUBSCRIBER_DEPTH = 10000  # messages the subscriber may queue (the stack's stream depth)
@@ -214,6 +216,27 @@ class _Stop:
         self.requested = True
 
 
+def drain_received(executor: rclpy.executors.Executor, sink: BagSink, *,
+           quiet: float = DRAIN_QUIET_S, longest: float = DRAIN_MAX_S) -> None:
+    """After a stop, write what had already arrived: until nothing comes for ``quiet`` s.
+
+    A recorder that fell behind a fast loop still has messages in its DDS reader's queue that
+    crossed the network before the stop (a pulled cable, Ctrl-C after a fault); stopping at
+    once lost them. Bounded by ``longest`` s, so that a stop during a live run still ends.
+    """
+    start = time.monotonic()
+    before = count = sum(sink.counts.values())
+    changed = start
+    while time.monotonic() - changed < quiet and time.monotonic() - start < longest:
+        executor.spin_once(timeout_sec=0.02)
+        now = sum(sink.counts.values())
+        if now != count:
+            count, changed = now, time.monotonic()
+    if count > before:
+        print(f"record: stopping: wrote {count - before} messages that had already arrived",
+              flush=True)
+
+
 def record(out: Path, topics: Sequence[str] = (), *, storage: str = "mcap",
            duration: float | None = None) -> dict[str, int]:
     """Record until SIGINT/SIGTERM (or ``duration`` s); return the message count per topic.
@@ -238,6 +261,8 @@ def record(out: Path, topics: Sequence[str] = (), *, storage: str = "mcap",
             if time.monotonic() > next_report:  # long recordings show progress
                 print(f"record: {sum(sink.counts.values())} messages so far", flush=True)
                 next_report += PROGRESS_EVERY_S
+        if stop.requested:
+            drain_received(executor, sink)
     finally:
         sink.close()  # first: whatever was received is in the bag even if shutdown fails
         try_shutdown(context=context)
