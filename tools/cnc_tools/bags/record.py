@@ -44,7 +44,7 @@ from rosbags.typesys import Stores, get_typestore
 from cnc_tools.bags.options import STORAGE_NAMES, add_record_arguments
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Mapping, Sequence
     from types import FrameType
 
 __all__ = ["BagSink", "RecorderNode", "drain_received", "main", "subscriber_qos", "to_bag_qos"]
@@ -172,6 +172,7 @@ class RecorderNode(Node):
         self.wanted = {self._absolute(t) for t in topics}
         self._subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
+        self.cutoff_ns: int | None = None  # after a stop: write only what arrived before it
         self.discover()
         self.create_timer(DISCOVERY_PERIOD_S, self.discover)
 
@@ -201,8 +202,15 @@ class RecorderNode(Node):
             subscriber_qos(offered), raw=True)
         self.get_logger().info(f"record: subscribed to {topic} [{msgtype}]")
 
-    def _on_message(self, topic: str, data: bytes) -> None:
-        self.sink.write(topic, time.time_ns(), data)
+    def _on_message(self, topic: str, data: bytes, info: Mapping[str, int]) -> None:
+        """Write a message stamped with its time of arrival (the middleware's, ns)."""
+        received = int(info.get("received_timestamp") or time.time_ns())
+        if self.cutoff_ns is None or received <= self.cutoff_ns:
+            self.sink.write(topic, received, data)
+
+    def stop_at(self, cutoff_ns: int) -> None:
+        """From now on write only messages that arrived before ``cutoff_ns`` (system time)."""
+        self.cutoff_ns = cutoff_ns
 
 
 class _Stop:
@@ -210,19 +218,23 @@ class _Stop:
 
     def __init__(self) -> None:
         self.requested = False
+        self.at_ns = 0  # system time of the request, ns
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         del signum, frame
         self.requested = True
+        self.at_ns = time.time_ns()
 
 
 def drain_received(executor: rclpy.executors.Executor, sink: BagSink, *,
-           quiet: float = DRAIN_QUIET_S, longest: float = DRAIN_MAX_S) -> None:
-    """After a stop, write what had already arrived: until nothing comes for ``quiet`` s.
+                   quiet: float = DRAIN_QUIET_S, longest: float = DRAIN_MAX_S) -> None:
+    """After a stop, write what had already arrived: until nothing is written for ``quiet`` s.
 
     A recorder that fell behind a fast loop still has messages in its DDS reader's queue that
     crossed the network before the stop (a pulled cable, Ctrl-C after a fault); stopping at
-    once lost them. Bounded by ``longest`` s, so that a stop during a live run still ends.
+    once lost them. The node writes only messages that arrived before the stop
+    (:meth:`RecorderNode.stop_at`), so a stop during a live run ends once the backlog is
+    written; ``longest`` s bound it anyway.
     """
     start = time.monotonic()
     before = count = sum(sink.counts.values())
@@ -262,6 +274,7 @@ def record(out: Path, topics: Sequence[str] = (), *, storage: str = "mcap",
                 print(f"record: {sum(sink.counts.values())} messages so far", flush=True)
                 next_report += PROGRESS_EVERY_S
         if stop.requested:
+            node.stop_at(stop.at_ns)
             drain_received(executor, sink)
     finally:
         sink.close()  # first: whatever was received is in the bag even if shutdown fails
