@@ -107,6 +107,8 @@ class PlantNode(GraphNode):
         values = {name: self.get_parameter(name).value for name in self._specs}
         self.settings = PlantSettings.from_values(values)
         self.machine = BACKENDS[self.backend](self.settings)
+        # The HAL machine, once: its servo clock and its trip's reference pins, per sample.
+        self._hal = self.machine if isinstance(self.machine, HalMachine) else None
         self.supervisor = PlantSupervisor(
             self.machine, mode=self.settings.mode, now=time.monotonic(),
             timeouts=Timeouts.from_values(values),
@@ -190,7 +192,7 @@ class PlantNode(GraphNode):
         self._apply(self.supervisor.update(time.monotonic(), event))
 
     def _on_tick(self) -> None:
-        servo = self.machine.servo_count() if isinstance(self.machine, HalMachine) else None
+        servo = None if self._hal is None else self._hal.servo_count()
         self._apply(self.supervisor.update(time.monotonic(), Tick(servo)))
 
     def _on_watchdog(self) -> None:
@@ -235,10 +237,10 @@ class PlantNode(GraphNode):
         rcl's timer keeps its phase (a late tick skips, it does not shift), and so does the
         servo thread: locked once, every tick falls between two of the thread's periods.
         """
-        if not (isinstance(self.machine, HalMachine) and self.machine.servo_clock):
+        if self._hal is None or not self._hal.servo_clock:
             return
         ts = self.settings.ts
-        edge = self.machine.servo_edge(timeout=SERVO_LOCK_PERIODS * ts)
+        edge = self._hal.servo_edge(timeout=SERVO_LOCK_PERIODS * ts)
         if edge is None:
             self.get_logger().error("plant: the HAL servo count (pin servo-count) did not advance "
                                     f"within {SERVO_LOCK_PERIODS} periods: is the thread's "
@@ -251,8 +253,8 @@ class PlantNode(GraphNode):
     def _publish_sample(self) -> None:
         k = self.machine.k
         positions, velocities = self.machine.measure()
-        if isinstance(self.machine, HalMachine):
-            self.machine.expect(self.supervisor.ferror_bounds())
+        if self._hal is not None:
+            self._hal.expect(self.supervisor.ferror_bounds())
         sec, nanosec = self.grid.stamp(k)
         self._pub_states.publish(
             encode_joint_state(sec, nanosec, self._joint_names, positions, velocities)

@@ -375,11 +375,14 @@ def switch_sequence(node: Node, sequence: Sequence[str], *, axes: Sequence[str] 
     if executor is None:
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
-    ts = _sample_time(node, timeout) if len(sequence) > 1 else 0.0
+    watch = _SampleWatch(node)  # one reader of the plant's samples for the whole sequence
+    ts = _sample_time(node, watch, timeout) if len(sequence) > 1 else 0.0
     previous: int | None = None
     for law in sequence:
         if previous is not None:
-            _wait_for_sample(node, previous + round((every - margin) / ts), ts, timeout + every)
+            target = previous + round((every - margin) / ts)
+            _spin_until(node, lambda at=target: (watch.sample(ts) or 0) >= at,
+                        f"the plant did not reach sample {target}", timeout + every)
         outcome = switch_axes(node, law, axes=axes, sets=sets, margin=margin, timeout=timeout)
         code, message = report(outcome, law)
         print(message, file=sys.stdout if code == 0 else sys.stderr, flush=True)
@@ -389,15 +392,7 @@ def switch_sequence(node: Node, sequence: Sequence[str], *, axes: Sequence[str] 
     return 0
 
 
-def _sample_time(node: Node, timeout: float) -> float:
+def _sample_time(node: Node, watch: _SampleWatch, timeout: float) -> float:
     """Return the plant's sample time from the first axis node's ``ts`` parameter, s."""
-    watch = _SampleWatch(node)
     _spin_until(node, lambda: watch.newest is not None, f"no {JOINT_STATES_TOPIC}", timeout)
     return float(get_parameters(node, f"/axis_{watch.axes[0]}", ["ts"], timeout=timeout)["ts"])
-
-
-def _wait_for_sample(node: Node, sample: int, ts: float, timeout: float) -> None:
-    """Spin until the plant's newest sample (sample time ``ts``, s) reaches ``sample``."""
-    watch = _SampleWatch(node)
-    _spin_until(node, lambda: (watch.sample(ts) or 0) >= sample,
-                f"the plant did not reach sample {sample}", timeout)
