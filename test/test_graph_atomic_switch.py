@@ -31,7 +31,7 @@ from test_graph_switching import LINEAR, TOLERANCE, _steady_step, shift_rate
 from cnc_axis_control.gains import kp_stability_limit
 from cnc_axis_control.model import AxisModel
 from cnc_common.table_a2 import TABLE_A2
-from cnc_interpolator.program_format import program_to_dict
+from cnc_interpolator.program_format import program_from_dict, program_to_dict
 from cnc_interpolator.standard_parts import circle_program
 from cnc_interpolator.trajectory import sample_program, steady_state_mask
 from cnc_tools.params.switch import switch_axes, switch_sequence
@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 
 PROGRAM = circle_program(10.0, 1000.0)
 AXES = ("x", "y")
+LOCKSTEP_CIRCLES = 6
 TIMEOUT_S = 90.0  # discovery from a new process on a loaded 2-core machine
 
 
@@ -75,7 +76,7 @@ def _start(tmp_path: Path, node: Node,
     # runs faster than the wall clock: six circles leave time for two switches on a loaded
     # machine (the second must reach the axes before the program ends; with three, one run in
     # five beside the other tests' workers switched too late to check 2,000 samples after it).
-    circles = 4 if mode == "realtime" else 6
+    circles = 4 if mode == "realtime" else LOCKSTEP_CIRCLES
     scenario = {"name": f"atomic_switch_{mode}", "program": _program(circles), "machine": LINEAR,
                 "mode": mode, "execution": "isolated"}
     return commands, start_job(scenario, tmp_path / "run")
@@ -149,16 +150,21 @@ def test_one_request_switches_both_axes_at_the_same_sample(tmp_path: Path,
     assert f"axis {accepts}: switch at sample {refused.at_sample} cancelled" in output
     assert _switch_samples(output, "p") == {"x": [], "y": []}, output
     # Bumpless as a per-axis switch (the bound of test_graph_switching, on axis x).
-    traj = sample_program(PROGRAM, dt=1e-3)
+    # The run's own program (six circles: _start), not one circle: on a fast machine the
+    # switch lands after the first circle.
+    traj = sample_program(program_from_dict(_program(LOCKSTEP_CIRCLES)), dt=1e-3)
     n = min(len(commands[axis]) for axis in AXES)
     for axis in AXES:
         assert sorted(commands[axis])[:n] == list(range(n)), f"axis {axis}: a sample is missing"
         u = np.array([commands[axis][k] for k in range(n)])
         assert u[k_s] == u[k_s - 1], axis
     u = np.array([commands["x"][k] for k in range(n)])
-    end = int(np.nonzero(steady_state_mask(traj, settle_time=0.2))[0].max()) + 1
-    assert end > k_s + 2000, f"switched too late ({k_s}) to check the handover"
-    steps = np.abs(np.diff(u[k_s - 1 : end]))
+    # 2,000 samples of handover (its plan and its path shift last at most 2 x blend_time),
+    # on the steady parts of the circles (a junction between two circles is no steady change).
+    end = k_s + 2000
+    steady = steady_state_mask(traj, settle_time=0.2)
+    assert end < min(n, len(steady)), f"switched too late ({k_s}) to check the handover"
+    steps = np.abs(np.diff(u[k_s - 1 : end]))[steady[k_s - 1 : end - 1] & steady[k_s:end]]
     bound = _steady_step("tseec") * (1 + TOLERANCE + shift_rate("p", "tseec"))
     assert steps.max() <= bound, (k_s, steps.argmax())
 
